@@ -1,0 +1,53 @@
+"""normrl: reinforcement-learning agents that learn to follow social norms.
+
+Importing ``normrl`` is cheap: the parsers and the reference evaluator need only NumPy
+and PyYAML; JAX is imported by the monitor, the rewards and the environments on first use.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__version__ = "0.1.0"
+
+from normrl.domain import Domain, load_domain
+from normrl.errors import (
+    DomainError,
+    GroundingError,
+    NormrlError,
+    QualifierError,
+    SpecError,
+    TrajectoryError,
+)
+from normrl.grounding import Grounding, GroundingMasks, load_grounding
+from normrl.institution import Institution, Norm, Triple, load_institution, parse_institution
+from normrl.semantics.qualifiers import Qualifier, register_qualifier, registered_qualifiers
+from normrl.setting import Setting, load_setting
+
+_LAZY = {
+    "Monitor": ("normrl.semantics.monitor", "Monitor"),
+    "MonitorState": ("normrl.semantics.monitor", "MonitorState"),
+    "read_trajectory": ("normrl.semantics.timeline", "read_trajectory"),
+    "Timeline": ("normrl.semantics.timeline", "Timeline"),
+    "verify": ("normrl.verify", "verify"),
+    "rewards": ("normrl.rewards", None),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        module_name, attribute = _LAZY[name]
+        module = importlib.import_module(module_name)
+        return module if attribute is None else getattr(module, attribute)
+    raise AttributeError(f"module 'normrl' has no attribute '{name}'")
+
+
+__all__ = [
+    "Domain", "DomainError", "Grounding", "GroundingError", "GroundingMasks", "Institution",
+    "Monitor", "MonitorState", "Norm", "NormrlError", "Qualifier", "QualifierError", "Setting",
+    "SpecError", "Timeline", "TrajectoryError", "Triple", "load_domain", "load_grounding",
+    "load_institution", "load_setting", "parse_institution", "read_trajectory",
+    "register_qualifier", "registered_qualifiers", "rewards", "verify",
+]

@@ -1,0 +1,79 @@
+"""The ``normrl`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from normrl.errors import NormrlError
+
+EXIT_ADHERES, EXIT_DOES_NOT_ADHERE, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2, like every other bad input
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def _add_verify(subparsers) -> None:
+    verify = subparsers.add_parser(
+        "verify", help="check a recorded trajectory against an institution",
+        description="Offline verification of a recorded trajectory. Give the institution, "
+                    "domain and grounding files (or one setting file holding all three), "
+                    "then the trajectory (JSON lines, one object per step). Exit status: "
+                    "0 adheres, 1 does not, 2 bad input.")
+    verify.add_argument("files", nargs="+", metavar="FILE",
+                        help="INSTITUTION DOMAIN GROUNDING TRAJECTORY, or SETTING TRAJECTORY")
+    verify.add_argument("--json", action="store_true", help="print the report as JSON")
+    verify.add_argument("--finalise", "--finalize", action="store_true",
+                        help="closed-world verdicts at the end: a norm still neutral is violated")
+    verify.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="progress bar while reading (default: on a terminal, for big files)")
+    verify.set_defaults(handler=_verify)
+
+
+def _verify(args) -> int:
+    from normrl.semantics.timeline import read_trajectory
+    from normrl.setting import load_setting
+    from normrl.verify import format_table, verify
+
+    if len(args.files) < 2:
+        raise NormrlError("expected the setting file(s) and then the trajectory")
+    setting = load_setting(*args.files[:-1])
+    setting.masks  # noqa: B018 - check admissibility before reading a long trajectory
+    timeline = read_trajectory(args.files[-1], setting.domain, progress=args.progress)
+    report = verify(setting, timeline, finalise=args.finalise)
+    if args.json:
+        print(json.dumps(report.to_json()))
+    else:
+        print(format_table(report))
+    return EXIT_ADHERES if report.adheres else EXIT_DOES_NOT_ADHERE
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="normrl", description="Reinforcement-learning agents that learn "
+                                                "to follow the norms of an institution.")
+    from normrl import __version__
+
+    parser.add_argument("--version", action="version", version=f"normrl {__version__}")
+    subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add_verify(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.handler(args)
+    except NormrlError as exc:
+        print(f"normrl: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("normrl: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

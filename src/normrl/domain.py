@@ -1,0 +1,138 @@
+"""The concrete layer: agents, behaviors, objects, affordances and state-variable classes.
+
+```yaml
+domain: store-3
+agents: [robby]
+behaviors: [forward, backward, left, right, pick, transfer, open_door]
+objects: [battery, drill, ax, register, door]
+can: {robby: [forward, backward, left, right, pick, transfer, open_door]}
+classes: {has: [agent, object]}      # optional: classes beyond active, used, at
+```
+A frame (one step of a trajectory) is a mapping from class name to a boolean array
+whose axes follow the class signature, e.g. ``used[A, B, O]``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from normrl._yaml import Located, expect_mapping, expect_names, load_located, load_located_text
+from normrl.errors import DomainError, did_you_mean, expected_one_of
+
+ENTITY_KINDS = ("agent", "behavior", "object")
+BUILTIN_CLASSES: dict[str, tuple[str, ...]] = {
+    "active": ("agent", "behavior"),
+    "used": ("agent", "behavior", "object"),
+    "at": ("agent", "object"),
+}
+SECTION_KEYS = ("domain", "agents", "behaviors", "objects", "can", "classes")
+
+
+@dataclass(frozen=True)
+class Domain:
+    name: str
+    agents: tuple[str, ...]
+    behaviors: tuple[str, ...]
+    objects: tuple[str, ...]
+    can: Mapping[str, frozenset[str]]
+    classes: Mapping[str, tuple[str, ...]] = field(default_factory=lambda: dict(BUILTIN_CLASSES))
+    path: str | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        classes = dict(BUILTIN_CLASSES)
+        classes.update(self.classes)
+        object.__setattr__(self, "classes", classes)
+
+    def names(self, kind: str) -> tuple[str, ...]:
+        return {"agent": self.agents, "behavior": self.behaviors, "object": self.objects}[kind]
+
+    def shape(self, cls: str) -> tuple[int, ...]:
+        return tuple(len(self.names(kind)) for kind in self.classes[cls])
+
+    def empty_frame(self) -> dict[str, np.ndarray]:
+        """All state variables false."""
+        return {cls: np.zeros(self.shape(cls), dtype=bool) for cls in self.classes}
+
+    def can_matrix(self) -> np.ndarray:
+        """bool[A, B]: the affordance table ``can``."""
+        matrix = np.zeros((len(self.agents), len(self.behaviors)), dtype=bool)
+        for a, agent in enumerate(self.agents):
+            for b, behavior in enumerate(self.behaviors):
+                matrix[a, b] = behavior in self.can.get(agent, ())
+        return matrix
+
+
+def load_domain(path: str | Path) -> Domain:
+    return domain_from_node(load_located(path, DomainError))
+
+
+def parse_domain(text: str, path: str = "<string>") -> Domain:
+    return domain_from_node(load_located_text(text, path, DomainError))
+
+
+def domain_from_node(node: Located) -> Domain:
+    mapping = expect_mapping(node, DomainError, "a domain")
+    name_node = mapping.get("domain", (None, None))[1]
+    if name_node is not None and isinstance(name_node.value, dict):
+        return domain_from_node(name_node)
+    for key, (key_node, _) in mapping.items():
+        if key not in SECTION_KEYS and key not in ("institution", "roles", "acts", "arts", "norms",
+                                                   "grounding"):
+            raise key_node.error(DomainError, f"unknown key '{key}'{did_you_mean(key, SECTION_KEYS)}"
+                                              f"; {expected_one_of(SECTION_KEYS)}")
+    for required in ("domain", "agents", "behaviors", "objects", "can"):
+        if required not in mapping:
+            raise node.error(DomainError, f"missing key '{required}' in the domain")
+    if not isinstance(mapping["domain"][1].value, str):
+        raise mapping["domain"][1].error(DomainError, "expected the domain's name")
+
+    declared: dict[str, tuple[str, ...]] = {}
+    for kind in ENTITY_KINDS:
+        seen: dict[str, Located] = {}
+        for item in expect_names(mapping[kind + "s"][1], DomainError, kind + "s"):
+            if item.value in seen:
+                raise item.error(DomainError, f"duplicate {kind} '{item.value}' (first at line "
+                                              f"{seen[item.value].line})")
+            seen[item.value] = item
+        declared[kind] = tuple(seen)
+    overlap = set(declared["agent"]) & set(declared["behavior"])
+    if overlap:
+        raise mapping["behaviors"][1].error(DomainError, f"'{sorted(overlap)[0]}' is both an agent "
+                                                         "and a behavior")
+
+    can: dict[str, frozenset[str]] = {}
+    can_node = mapping["can"][1]
+    for agent, (key_node, value) in expect_mapping(can_node, DomainError, "'can'").items():
+        if agent not in declared["agent"]:
+            raise key_node.error(DomainError, f"unknown agent '{agent}' in 'can'"
+                                              f"{did_you_mean(agent, declared['agent'])}")
+        behaviors = []
+        for item in expect_names(value, DomainError, f"can[{agent}]"):
+            if item.value not in declared["behavior"]:
+                raise item.error(DomainError, f"unknown behavior '{item.value}' for agent '{agent}'"
+                                              f"{did_you_mean(item.value, declared['behavior'])}")
+            behaviors.append(item.value)
+        can[agent] = frozenset(behaviors)
+
+    classes = dict(BUILTIN_CLASSES)
+    if "classes" in mapping:
+        for cls, (key_node, value) in expect_mapping(mapping["classes"][1], DomainError,
+                                                     "'classes'").items():
+            if cls in BUILTIN_CLASSES:
+                raise key_node.error(DomainError, f"'{cls}' is a built-in class and cannot be "
+                                                  "redeclared")
+            kinds = []
+            for item in expect_names(value, DomainError, f"classes[{cls}]"):
+                if item.value not in ENTITY_KINDS:
+                    raise item.error(DomainError, f"unknown entity kind '{item.value}' in class "
+                                                  f"'{cls}'; {expected_one_of(ENTITY_KINDS)}")
+                kinds.append(item.value)
+            if not kinds:
+                raise value.error(DomainError, f"class '{cls}' needs at least one entity kind")
+            classes[cls] = tuple(kinds)
+    return Domain(mapping["domain"][1].value, declared["agent"], declared["behavior"],
+                  declared["object"], can, classes, path=node.path)

@@ -1,0 +1,63 @@
+"""Errors that point at the user's file.
+
+Every problem with user input (an institution, domain, grounding, trajectory or CLI
+argument) is raised as a :class:`NormrlError` subclass that knows the file, line and
+column it comes from, so the CLI can print it as one ``file:line:col: message`` line.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class NormrlError(Exception):
+    """A user-facing error with an optional source location (lines and columns count from 1)."""
+
+    def __init__(self, message: str, path: str | None = None, line: int | None = None,
+                 column: int | None = None):
+        super().__init__(message)
+        self.message = message
+        self.path = path
+        self.line = line
+        self.column = column
+
+    def __str__(self) -> str:
+        where = [str(part) for part in (self.path, self.line, self.column) if part is not None]
+        return f"{':'.join(where)}: {self.message}" if where else self.message
+
+
+class SpecError(NormrlError):
+    """An institution file is malformed or refers to something it does not declare."""
+
+
+class DomainError(NormrlError):
+    """A domain file is malformed."""
+
+
+class GroundingError(NormrlError):
+    """A grounding names unknown entities or is not admissible."""
+
+
+class TrajectoryError(NormrlError):
+    """A trajectory (JSON lines) is malformed or names unknown entities."""
+
+
+class QualifierError(NormrlError):
+    """A qualifier definition is invalid or clashes with a registered one."""
+
+
+def did_you_mean(name: str, candidates: Iterable[str]) -> str:
+    """A ' (did you mean 'x'?)' suffix for the nearest candidate, or ''."""
+    candidates = list(candidates)
+    close = difflib.get_close_matches(name, candidates, n=1, cutoff=0.6)
+    if not close:
+        lowered = {c.lower(): c for c in candidates}
+        if name.lower() in lowered:
+            close = [lowered[name.lower()]]
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def expected_one_of(candidates: Iterable[str]) -> str:
+    names = sorted(candidates)
+    return "expected one of " + ", ".join(names) if names else "nothing is declared"

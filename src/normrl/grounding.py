@@ -1,0 +1,174 @@
+"""Grounding: joining an institution to a domain (semantics.md §3).
+
+```yaml
+grounding:
+  roles: {Buyer: [robby]}
+  acts: {GetGoods: [pick], Pay: [transfer]}
+  arts: {Goods: [battery], PayPlace: [register]}
+```
+A grounding becomes three boolean masks, so changing it changes arrays, not code:
+``role[R, A]``, ``act[K, B]`` and ``target[M + R, O]`` (the arts, then the roles: a role in
+a triple's third place stands for the objects named like its agents).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from normrl._yaml import Located, expect_mapping, expect_names, load_located, load_located_text
+from normrl.domain import Domain
+from normrl.errors import GroundingError, did_you_mean, expected_one_of
+from normrl.institution.model import Institution
+from normrl.semantics.qualifiers import get_qualifier
+
+PARTS = (("roles", "role", "agent"), ("acts", "act", "behavior"), ("arts", "art", "object"))
+
+
+class GroundingMasks(NamedTuple):
+    """The grounding as data: ``role[R, A]``, ``act[K, B]``, ``target[M + R, O]``."""
+
+    role: np.ndarray
+    act: np.ndarray
+    target: np.ndarray
+
+
+@dataclass(frozen=True)
+class Grounding:
+    """``G_A ⊆ Roles × Agents``, ``G_B ⊆ Acts × Behaviors``, ``G_O ⊆ Arts × Objects``."""
+
+    roles: Mapping[str, tuple[str, ...]]
+    acts: Mapping[str, tuple[str, ...]]
+    arts: Mapping[str, tuple[str, ...]]
+    path: str | None = field(default=None, compare=False)
+    # (line, column) of each name, for errors: key ("roles", "Buyer") or ("roles", "Buyer", "robby")
+    where: Mapping[tuple[str, ...], tuple[int, int]] = field(default_factory=dict, compare=False)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Mapping[str, Sequence[str] | str]]) -> Grounding:
+        """From ``{"roles": {...}, "acts": {...}, "arts": {...}}`` (a missing part is empty)."""
+        def normal(part: str) -> dict[str, tuple[str, ...]]:
+            return {k: (v,) if isinstance(v, str) else tuple(v) for k, v in data.get(part, {}).items()}
+        unknown = set(data) - {"roles", "acts", "arts"}
+        if unknown:
+            raise GroundingError(f"unknown grounding part '{sorted(unknown)[0]}'; expected roles, "
+                                 "acts, arts")
+        return cls(normal("roles"), normal("acts"), normal("arts"))
+
+    def replace(self, **parts: Mapping[str, Sequence[str] | str]) -> Grounding:
+        """A copy with some entries changed, e.g. ``g.replace(arts={"Goods": "drill"})``."""
+        merged = {"roles": dict(self.roles), "acts": dict(self.acts), "arts": dict(self.arts)}
+        for part, entries in parts.items():
+            merged[part].update(entries)
+        return Grounding.from_dict(merged)
+
+    def _error(self, message: str, *key: str) -> GroundingError:
+        line, column = self.where.get(tuple(key), (None, None))
+        return GroundingError(message, self.path, line, column)
+
+    def masks(self, institution: Institution, domain: Domain) -> GroundingMasks:
+        """Check names and admissibility, then build the masks."""
+        check_admissible(institution, domain, self)
+        role = np.zeros((len(institution.roles), len(domain.agents)), dtype=bool)
+        act = np.zeros((len(institution.acts), len(domain.behaviors)), dtype=bool)
+        target = np.zeros((len(institution.targets), len(domain.objects)), dtype=bool)
+        for r, name in enumerate(institution.roles):
+            for agent in self.roles.get(name, ()):
+                role[r, domain.agents.index(agent)] = True
+                if agent in domain.objects:
+                    target[len(institution.arts) + r, domain.objects.index(agent)] = True
+        for k, name in enumerate(institution.acts):
+            for behavior in self.acts.get(name, ()):
+                act[k, domain.behaviors.index(behavior)] = True
+        for m, name in enumerate(institution.arts):
+            for obj in self.arts.get(name, ()):
+                target[m, domain.objects.index(obj)] = True
+        return GroundingMasks(role, act, target)
+
+
+def check_admissible(institution: Institution, domain: Domain, grounding: Grounding) -> None:
+    """Raise :class:`GroundingError` unless the grounding is admissible (semantics.md §3)."""
+    abstract = {"roles": institution.roles, "acts": institution.acts, "arts": institution.arts}
+    for part, kind, concrete_kind in PARTS:
+        concrete = domain.names(concrete_kind)
+        for name, values in getattr(grounding, part).items():
+            if name not in abstract[part]:
+                raise grounding._error(f"unknown {kind} '{name}'{did_you_mean(name, abstract[part])}"
+                                       f" in grounding.{part}; {expected_one_of(abstract[part])}",
+                                       part, name)
+            for value in values:
+                if value not in concrete:
+                    raise grounding._error(f"unknown {concrete_kind} '{value}' for {kind} '{name}'"
+                                           f"{did_you_mean(value, concrete)}; the domain "
+                                           f"'{domain.name}' has {', '.join(concrete)}",
+                                           part, name, value)
+
+    can = domain.can_matrix()
+    for norm in institution.norms:
+        qualifier = get_qualifier(norm.qualifier)
+        for triple in norm.triples:
+            agents = grounding.roles.get(triple.role, ())
+            if not agents:
+                raise grounding._error(f"role '{triple.role}' grounds no agent, but norm {norm} "
+                                       "needs it; add it under grounding.roles", "roles")
+            behaviors = grounding.acts.get(triple.act, ())
+            if not behaviors:
+                raise grounding._error(f"act '{triple.act}' grounds no behavior, but norm {norm} "
+                                       "needs it; add it under grounding.acts", "acts")
+            for agent in agents:
+                a = domain.agents.index(agent)
+                if not any(can[a, domain.behaviors.index(b)] for b in behaviors):
+                    raise grounding._error(
+                        f"grounding is not admissible: agent '{agent}' (role '{triple.role}') "
+                        f"cannot perform act '{triple.act}' needed by norm {norm}: behaviors "
+                        f"grounded to '{triple.act}': {', '.join(behaviors)}; '{agent}' can "
+                        f"{', '.join(sorted(domain.can.get(agent, ()))) or 'nothing'}",
+                        "acts", triple.act)
+            if qualifier is not None and qualifier.reads_targets:
+                if triple.target in institution.roles:
+                    objects = [a for a in grounding.roles.get(triple.target, ())
+                               if a in domain.objects]
+                else:
+                    objects = list(grounding.arts.get(triple.target, ()))
+                if not objects:
+                    raise grounding._error(
+                        f"'{triple.target}' grounds no object, but norm {norm} reads where "
+                        "its act is used or done; ground it under grounding.arts (a role in "
+                        "third place needs its agents listed among the domain's objects)",
+                        "arts", triple.target)
+
+
+def load_grounding(path: str | Path) -> Grounding:
+    return grounding_from_node(load_located(path, GroundingError))
+
+
+def parse_grounding(text: str, path: str = "<string>") -> Grounding:
+    return grounding_from_node(load_located_text(text, path, GroundingError))
+
+
+def grounding_from_node(node: Located) -> Grounding:
+    """From a mapping with a ``grounding`` key (a grounding file or a setting file)."""
+    mapping = expect_mapping(node, GroundingError, "a grounding file")
+    if "grounding" not in mapping:
+        raise node.error(GroundingError, "missing key 'grounding'")
+    section = expect_mapping(mapping["grounding"][1], GroundingError, "'grounding'")
+    parts: dict[str, dict[str, tuple[str, ...]]] = {"roles": {}, "acts": {}, "arts": {}}
+    where: dict[tuple[str, ...], tuple[int, int]] = {}
+    for part, (key_node, value) in section.items():
+        if part not in parts:
+            raise key_node.error(GroundingError, f"unknown key '{part}' in grounding"
+                                                 f"{did_you_mean(part, parts)}; expected roles, "
+                                                 "acts, arts")
+        where[(part,)] = (key_node.line, key_node.column)
+        for name, (name_node, names) in expect_mapping(value, GroundingError,
+                                                       f"grounding.{part}").items():
+            where[(part, name)] = (name_node.line, name_node.column)
+            items = expect_names(names, GroundingError, f"grounding.{part}.{name}")
+            for item in items:
+                where[(part, name, item.value)] = (item.line, item.column)
+            parts[part][name] = tuple(item.value for item in items)
+    return Grounding(parts["roles"], parts["acts"], parts["arts"], path=node.path, where=where)

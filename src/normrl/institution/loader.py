@@ -1,0 +1,129 @@
+"""Reading an institution from YAML, with errors that name file:line:column.
+
+```yaml
+institution: Store
+roles: [Buyer]
+acts: [GetGoods, Pay]
+arts: [Goods, PayPlace]
+norms:
+  - mustUse(Buyer, GetGoods, Goods)
+  - before((Buyer, GetGoods, Goods), (Buyer, Pay, PayPlace))
+```
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from normrl._yaml import Located, expect_mapping, expect_names, load_located, load_located_text
+from normrl.errors import SpecError, did_you_mean, expected_one_of
+from normrl.institution.model import Institution, Norm, Triple
+from normrl.institution.notation import NotationError, ParsedNorm, Token, parse_norm_text
+from normrl.semantics.qualifiers import get_qualifier, registered_qualifiers
+
+SECTION_KEYS = ("institution", "roles", "acts", "arts", "norms")
+# keys of a domain or grounding sharing the same (setting) file
+OTHER_SECTION_KEYS = ("domain", "agents", "behaviors", "objects", "can", "classes", "grounding")
+
+
+def load_institution(path: str | Path) -> Institution:
+    """Load an institution file (or the ``institution`` section of a setting file)."""
+    return institution_from_node(load_located(path, SpecError))
+
+
+def parse_institution(text: str, path: str = "<string>") -> Institution:
+    return institution_from_node(load_located_text(text, path, SpecError))
+
+
+def institution_from_node(node: Located) -> Institution:
+    mapping = expect_mapping(node, SpecError, "an institution")
+    name_node = mapping.get("institution", (None, None))[1]
+    if name_node is not None and isinstance(name_node.value, dict):  # nested section
+        return institution_from_node(name_node)
+    return _institution_from_section(node, mapping)
+
+
+def _institution_from_section(node: Located, mapping) -> Institution:
+    for key, (key_node, _) in mapping.items():
+        if key not in SECTION_KEYS and key not in OTHER_SECTION_KEYS:
+            raise key_node.error(SpecError, f"unknown key '{key}'{did_you_mean(key, SECTION_KEYS)}; "
+                                            f"{expected_one_of(SECTION_KEYS)}")
+    for required in SECTION_KEYS:
+        if required not in mapping:
+            raise node.error(SpecError, f"missing key '{required}' in the institution")
+    name = mapping["institution"][1]
+    if not isinstance(name.value, str):
+        raise name.error(SpecError, "expected the institution's name")
+
+    seen: dict[str, tuple[str, Located]] = {}
+    declared: dict[str, tuple[str, ...]] = {}
+    for kind, key in (("role", "roles"), ("act", "acts"), ("art", "arts")):
+        names = []
+        for item in expect_names(mapping[key][1], SpecError, key):
+            if item.value in seen:
+                other_kind, other = seen[item.value]
+                raise item.error(SpecError, f"duplicate name '{item.value}': already declared as "
+                                            f"{other_kind} at line {other.line}")
+            seen[item.value] = (kind, item)
+            names.append(item.value)
+        declared[key] = tuple(names)
+
+    norms_node = mapping["norms"][1]
+    if not isinstance(norms_node.value, list):
+        raise norms_node.error(SpecError, "expected a list of norms under 'norms'")
+    kinds = {name: kind for name, (kind, _) in seen.items()}
+    norms = tuple(_norm_from_node(item, kinds) for item in norms_node.value)
+    for index, norm in enumerate(norms):
+        if norm in norms[:index]:
+            raise SpecError(f"duplicate norm {norm}", norms_node.path, norm.line, norm.column)
+    return Institution(name.value, declared["roles"], declared["acts"], declared["arts"], norms,
+                       path=node.path)
+
+
+def _norm_from_node(node: Located, kinds: dict[str, str]) -> Norm:
+    if not isinstance(node.value, str):
+        raise node.error(SpecError, "expected a norm such as mustUse(Buyer, GetGoods, Goods)")
+    text = node.value
+    # a quoted scalar's text starts one column after its opening quote
+    base = node.column + (1 if node.quoted else 0)
+
+    def fail(message: str, offset: int) -> SpecError:
+        return SpecError(message, node.path, node.line, base + offset)
+
+    try:
+        parsed: ParsedNorm = parse_norm_text(text)
+    except NotationError as exc:
+        raise fail(f"{exc.message} in norm '{text}'", exc.offset) from None
+
+    qualifier = get_qualifier(parsed.qualifier.text)
+    if qualifier is None:
+        names = list(registered_qualifiers())
+        raise fail(f"unknown qualifier '{parsed.qualifier.text}'"
+                   f"{did_you_mean(parsed.qualifier.text, names)}; {expected_one_of(names)}",
+                   parsed.qualifier.offset)
+    if len(parsed.triples) != qualifier.arity:
+        word = "triple" if qualifier.arity == 1 else "triples"
+        raise fail(f"{qualifier.name} takes {qualifier.arity} {word}, got {len(parsed.triples)}",
+                   parsed.qualifier.offset)
+
+    def check(token: Token, allowed: tuple[str, ...], position: str) -> str:
+        kind = kinds.get(token.text)
+        wanted = " or ".join(allowed)
+        if kind is None:
+            candidates = [n for n, k in kinds.items() if k in allowed]
+            raise fail(f"unknown {wanted} '{token.text}'{did_you_mean(token.text, candidates)} "
+                       f"in {position}", token.offset)
+        if kind not in allowed:
+            raise fail(f"expected {'an' if wanted[0] in 'aeiou' else 'a'} {wanted} in {position}, "
+                       f"found {kind} '{token.text}' (a triple is (role, act, art or role))",
+                       token.offset)
+        return token.text
+
+    triples = []
+    for number, triple in enumerate(parsed.triples, start=1):
+        role, act, target = triple.parts
+        where = f"triple {number}" if qualifier.arity > 1 else "the triple"
+        triples.append(Triple(check(role, ("role",), f"the first place of {where}"),
+                              check(act, ("act",), f"the second place of {where}"),
+                              check(target, ("art", "role"), f"the third place of {where}")))
+    return Norm(qualifier.name, tuple(triples), node.line, node.column)

@@ -1,0 +1,99 @@
+"""The qualifier registry.
+
+A qualifier is everything normrl needs to know about one kind of norm:
+
+* ``arity`` — how many triples it takes (``mustUse`` 1, ``before`` 2);
+* ``reads`` — the state-variable classes it looks at (``active``, ``used``, ``at``, ...),
+  used to check that a domain provides them and that a grounding gives objects to its arts;
+* ``reference(prefix, triples) -> (fulfilled, violated)`` — its definition applied
+  literally to a whole trajectory prefix, in plain Python (see :mod:`.reference`);
+* ``init(triples) -> summary``, ``update(summary, frame, triples) -> summary`` and
+  ``verdict(summary, triples) -> (fulfilled, violated, final)`` — the incremental
+  monitor: a fixed-size summary of the prefix, updated in O(1) per step with ``jnp``.
+
+Built-ins live in :mod:`.builtins`; users add their own with :func:`register_qualifier`.
+Names are matched case-insensitively (the paper writes both ``mustUse`` and ``MustUse``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from normrl.errors import QualifierError
+
+KNOWN_CLASSES_FOR_TARGETS = frozenset({"used", "at"})
+
+
+@dataclass(frozen=True)
+class Qualifier:
+    """One kind of norm: its arity, what it reads, its reference rule and its monitor."""
+
+    name: str
+    arity: int
+    reads: frozenset[str]
+    reference: Callable[..., tuple[bool, bool]]
+    init: Callable[..., Any]
+    update: Callable[..., Any]
+    verdict: Callable[..., tuple[Any, Any, Any]]
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier():
+            raise QualifierError(f"qualifier name '{self.name}' is not an identifier")
+        if self.arity < 1:
+            raise QualifierError(f"qualifier '{self.name}' must take at least one triple")
+        object.__setattr__(self, "reads", frozenset(self.reads))
+        if "active" not in self.reads:
+            raise QualifierError(f"qualifier '{self.name}' must read 'active': every norm is "
+                                 "about activations of grounded behaviors")
+        for attribute in ("reference", "init", "update", "verdict"):
+            if not callable(getattr(self, attribute)):
+                raise QualifierError(f"qualifier '{self.name}': {attribute} is not callable")
+
+    @property
+    def reads_targets(self) -> bool:
+        """Whether the third part of its triples matters (it reads ``used`` or ``at``)."""
+        return bool(self.reads & KNOWN_CLASSES_FOR_TARGETS)
+
+
+_REGISTRY: dict[str, Qualifier] = {}
+_builtins_loaded = False
+
+
+def _ensure_builtins() -> None:
+    global _builtins_loaded
+    if not _builtins_loaded:
+        _builtins_loaded = True
+        from normrl.semantics import builtins
+
+        for qualifier in builtins.BUILTINS:
+            _REGISTRY.setdefault(qualifier.name.lower(), qualifier)
+
+
+def register_qualifier(qualifier: Qualifier, *, replace: bool = False) -> Qualifier:
+    """Add a qualifier; refuses to shadow an existing name unless ``replace=True``."""
+    _ensure_builtins()
+    key = qualifier.name.lower()
+    if key in _REGISTRY and not replace:
+        raise QualifierError(f"a qualifier named '{_REGISTRY[key].name}' is already registered; "
+                             "pass replace=True to override it")
+    _REGISTRY[key] = qualifier
+    return qualifier
+
+
+def unregister_qualifier(name: str) -> None:
+    _ensure_builtins()
+    _REGISTRY.pop(name.lower(), None)
+
+
+def get_qualifier(name: str) -> Qualifier | None:
+    _ensure_builtins()
+    return _REGISTRY.get(name.lower())
+
+
+def registered_qualifiers() -> dict[str, Qualifier]:
+    """Registered qualifiers by their canonical name."""
+    _ensure_builtins()
+    return {q.name: q for q in _REGISTRY.values()}

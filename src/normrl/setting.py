@@ -1,0 +1,64 @@
+"""A setting: one institution, one domain and one grounding, from one or several files.
+
+Each file may hold any of the three, flat (``institution: Store``, ``roles: ...``) or as
+nested sections (``institution: {name: ..., ...}``); together the files must give exactly
+one of each.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+from normrl._yaml import Located, load_located
+from normrl.domain import Domain, domain_from_node
+from normrl.errors import NormrlError
+from normrl.grounding import Grounding, GroundingMasks, grounding_from_node
+from normrl.institution.loader import institution_from_node
+from normrl.institution.model import Institution
+
+_MARKERS = {"institution": ("institution", "norms"), "domain": ("domain", "agents"),
+            "grounding": ("grounding",)}
+
+
+@dataclass(frozen=True)
+class Setting:
+    institution: Institution
+    domain: Domain
+    grounding: Grounding
+
+    @cached_property
+    def masks(self) -> GroundingMasks:
+        return self.grounding.masks(self.institution, self.domain)
+
+    def regrounded(self, grounding: Grounding) -> Setting:
+        return Setting(self.institution, self.domain, grounding)
+
+
+def _sections(node: Located) -> set[str]:
+    if not isinstance(node.value, dict):
+        return set()
+    keys = set(node.value)
+    return {section for section, markers in _MARKERS.items() if keys & set(markers)}
+
+
+def load_setting(*paths: str | Path) -> Setting:
+    """Read the institution, domain and grounding from the given YAML files."""
+    found: dict[str, Located] = {}
+    for path in paths:
+        node = load_located(path)
+        sections = _sections(node)
+        if not sections:
+            raise NormrlError("expected an institution, a domain or a grounding (keys "
+                              "'institution', 'domain' or 'grounding')", str(path), 1, 1)
+        for section in sections:
+            if section in found:
+                raise NormrlError(f"a second {section}: the first is in {found[section].path}",
+                                  str(path), 1, 1)
+            found[section] = node
+    for section in _MARKERS:
+        if section not in found:
+            raise NormrlError(f"no {section} among {', '.join(map(str, paths))}")
+    return Setting(institution_from_node(found["institution"]), domain_from_node(found["domain"]),
+                   grounding_from_node(found["grounding"]))
