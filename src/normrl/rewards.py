@@ -1,0 +1,101 @@
+"""Norm rewards ``F_norm`` (semantics.md §5) as pure JAX functions.
+
+Every family maps the norm states before and after a step, plus a small carry, to a
+reward per agent and whether the episode should end:
+
+    params = RewardParams.for_family("restart_after_violation", num_norms=5)
+    carry = reward_init(prev_ns)                                 # at reset
+    carry, reward, done = norm_reward(params, carry, prev_ns, ns, norm_agents, role_agents)
+
+* ``adherence``: +1 at the step the prefix first adheres (every norm f); ends there.
+* ``transitions``: a 3×3 table ``[from, to]`` per norm (default (n,f) = +1/N,
+  (n,v) = (f,v) = -1/N) plus the adherence reward; ends at adherence.
+* ``stop_after_violation``: (n,f) = +1/N until any norm is v, then 0 for the rest of the
+  episode (the step of the violation included); plus the adherence reward.
+* ``restart_after_violation``: as ``stop_after_violation`` and also ends at the first violation.
+
+Every agent also gets ``-step_penalty`` each step. Multi-agent: the adherence reward goes
+to every agent grounded to some role; a norm's shaping reward goes to the agents grounded
+to the roles of that norm's triples (``Monitor.norm_agents``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from normrl.semantics.reference import FULFILLED, NEUTRAL, VIOLATED
+
+FAMILIES = ("adherence", "transitions", "stop_after_violation", "restart_after_violation")
+STEP_PENALTY = 1e-4
+
+
+class RewardParams(NamedTuple):
+    """Data (not code): a batch of environments may mix families without recompiling."""
+
+    family: jax.Array  # int32 index into FAMILIES
+    table: jax.Array  # float32[N, 3, 3]: reward of each (from, to) transition per norm
+    adherence_reward: jax.Array  # float32
+    step_penalty: jax.Array  # float32
+
+    @classmethod
+    def for_family(cls, family: str, num_norms: int, *, table=None,
+                   adherence_reward: float = 1.0, step_penalty: float = STEP_PENALTY) -> RewardParams:
+        if family not in FAMILIES:
+            raise ValueError(f"unknown reward family '{family}'; expected one of "
+                             f"{', '.join(FAMILIES)}")
+        if table is None:
+            table = default_table(num_norms, family)
+        table = np.broadcast_to(np.asarray(table, dtype=np.float32), (num_norms, 3, 3))
+        return cls(jnp.int32(FAMILIES.index(family)), jnp.asarray(table),
+                   jnp.float32(adherence_reward), jnp.float32(step_penalty))
+
+
+def default_table(num_norms: int, family: str = "transitions") -> np.ndarray:
+    """float32[3, 3] indexed [from, to]; the shaping families only use (n, f)."""
+    table = np.zeros((3, 3), dtype=np.float32)
+    if family == "adherence" or num_norms == 0:
+        return table
+    table[NEUTRAL, FULFILLED] = 1.0 / num_norms
+    if family == "transitions":
+        table[NEUTRAL, VIOLATED] = table[FULFILLED, VIOLATED] = -1.0 / num_norms
+    return table
+
+
+class RewardCarry(NamedTuple):
+    violated: jax.Array  # bool: some norm has been v in this episode
+    adhered: jax.Array  # bool: the prefix has adhered at some step
+
+
+def reward_init(ns: jax.Array) -> RewardCarry:
+    """The carry at reset, from the norm states of the empty prefix."""
+    return RewardCarry(jnp.any(ns == VIOLATED), jnp.all(ns == FULFILLED) & (ns.shape[0] > 0))
+
+
+def norm_reward(params: RewardParams, carry: RewardCarry, prev_ns: jax.Array, ns: jax.Array,
+                norm_agents: jax.Array, role_agents: jax.Array):
+    """One step: ``(carry, reward float32[A], done bool)``.
+
+    ``norm_agents`` bool[N, A]: which agents each norm's shaping reward goes to;
+    ``role_agents`` bool[A]: the agents grounded to some role (they get the adherence reward).
+    """
+    family = params.family
+    adheres = jnp.all(ns == FULFILLED)
+    first_adherence = adheres & ~carry.adhered
+    violated_now = jnp.any(ns == VIOLATED)
+    violated = carry.violated | violated_now
+
+    per_norm = params.table[jnp.arange(ns.shape[0]), prev_ns, ns]
+    is_adherence = family == FAMILIES.index("adherence")
+    stops = family >= FAMILIES.index("stop_after_violation")
+    per_norm = jnp.where(is_adherence | (stops & violated), 0.0, per_norm)
+
+    shaping = jnp.sum(per_norm[:, None] * norm_agents, axis=0)
+    bonus = jnp.where(first_adherence, params.adherence_reward, 0.0) * role_agents
+    reward = (shaping + bonus - params.step_penalty).astype(jnp.float32)
+    restarts = family == FAMILIES.index("restart_after_violation")
+    done = adheres | (restarts & violated_now)
+    return RewardCarry(violated, carry.adhered | adheres), reward, done
