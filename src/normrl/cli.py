@@ -40,8 +40,15 @@ def _verify(args) -> int:
     from normrl.verify import format_table, verify
 
     if len(args.files) < 2:
-        raise NormrlError("expected the setting file(s) and then the trajectory")
-    setting = load_setting(*args.files[:-1])
+        raise NormrlError("expected INSTITUTION DOMAIN GROUNDING TRAJECTORY or SETTING "
+                          f"TRAJECTORY, got {len(args.files)} file")
+    try:
+        setting = load_setting(*args.files[:-1])
+    except NormrlError as exc:
+        if exc.path is None:  # a section is missing: perhaps the trajectory was left out
+            raise NormrlError(f"{exc.message} (the last file, {args.files[-1]}, is read as the "
+                              "trajectory)") from None
+        raise
     setting.masks  # noqa: B018 - check admissibility before reading a long trajectory
     timeline = read_trajectory(args.files[-1], setting.domain, progress=args.progress)
     report = verify(setting, timeline, finalise=args.finalise)
@@ -68,7 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.handler(args)
     except NormrlError as exc:
-        print(f"normrl: error: {exc}", file=sys.stderr)
+        # one line, always: scripts and editors read the first line as file:line:col
+        print(f"normrl: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("normrl: interrupted", file=sys.stderr)

@@ -30,6 +30,9 @@ BUILTIN_CLASSES: dict[str, tuple[str, ...]] = {
     "at": ("agent", "object"),
 }
 SECTION_KEYS = ("domain", "agents", "behaviors", "objects", "can", "classes")
+REQUIRED_KEYS = ("domain", "agents", "behaviors", "objects", "can")
+# keys of an institution or grounding sharing the same (setting) file
+OTHER_SECTION_KEYS = ("institution", "roles", "acts", "arts", "norms", "grounding")
 
 
 @dataclass(frozen=True)
@@ -79,14 +82,16 @@ def domain_from_node(node: Located) -> Domain:
     name_node = mapping.get("domain", (None, None))[1]
     if name_node is not None and isinstance(name_node.value, dict):
         return domain_from_node(name_node)
+    # in a setting file that also holds an institution or grounding, a typo may be meant for those
+    known = SECTION_KEYS + (OTHER_SECTION_KEYS if set(mapping) & set(OTHER_SECTION_KEYS) else ())
     for key, (key_node, _) in mapping.items():
-        if key not in SECTION_KEYS and key not in ("institution", "roles", "acts", "arts", "norms",
-                                                   "grounding"):
-            raise key_node.error(DomainError, f"unknown key '{key}'{did_you_mean(key, SECTION_KEYS)}"
-                                              f"; {expected_one_of(SECTION_KEYS)}")
-    for required in ("domain", "agents", "behaviors", "objects", "can"):
+        if key not in SECTION_KEYS and key not in OTHER_SECTION_KEYS:
+            raise key_node.error(DomainError, f"unknown key '{key}'{did_you_mean(key, known)}"
+                                              f"; {expected_one_of(known)}")
+    for required in REQUIRED_KEYS:
         if required not in mapping:
-            raise node.error(DomainError, f"missing key '{required}' in the domain")
+            raise node.error(DomainError, f"missing key '{required}' in the domain; a domain "
+                                          f"needs {', '.join(REQUIRED_KEYS)}")
     if not isinstance(mapping["domain"][1].value, str):
         raise mapping["domain"][1].error(DomainError, "expected the domain's name")
 
@@ -109,30 +114,48 @@ def domain_from_node(node: Located) -> Domain:
     for agent, (key_node, value) in expect_mapping(can_node, DomainError, "'can'").items():
         if agent not in declared["agent"]:
             raise key_node.error(DomainError, f"unknown agent '{agent}' in 'can'"
-                                              f"{did_you_mean(agent, declared['agent'])}")
-        behaviors = []
-        for item in expect_names(value, DomainError, f"can[{agent}]"):
-            if item.value not in declared["behavior"]:
-                raise item.error(DomainError, f"unknown behavior '{item.value}' for agent '{agent}'"
-                                              f"{did_you_mean(item.value, declared['behavior'])}")
-            behaviors.append(item.value)
-        can[agent] = frozenset(behaviors)
+                                              f"{did_you_mean(agent, declared['agent'])}; "
+                                              f"{expected_one_of(declared['agent'])}")
+        can[agent] = _affordances(agent, value, declared["behavior"])
 
-    classes = dict(BUILTIN_CLASSES)
-    if "classes" in mapping:
-        for cls, (key_node, value) in expect_mapping(mapping["classes"][1], DomainError,
-                                                     "'classes'").items():
-            if cls in BUILTIN_CLASSES:
-                raise key_node.error(DomainError, f"'{cls}' is a built-in class and cannot be "
-                                                  "redeclared")
-            kinds = []
-            for item in expect_names(value, DomainError, f"classes[{cls}]"):
-                if item.value not in ENTITY_KINDS:
-                    raise item.error(DomainError, f"unknown entity kind '{item.value}' in class "
-                                                  f"'{cls}'; {expected_one_of(ENTITY_KINDS)}")
-                kinds.append(item.value)
-            if not kinds:
-                raise value.error(DomainError, f"class '{cls}' needs at least one entity kind")
-            classes[cls] = tuple(kinds)
+    classes = _classes(mapping["classes"][1]) if "classes" in mapping else dict(BUILTIN_CLASSES)
     return Domain(mapping["domain"][1].value, declared["agent"], declared["behavior"],
                   declared["object"], can, classes, path=node.path)
+
+
+def _affordances(agent: str, node: Located, behaviors: tuple[str, ...]) -> frozenset[str]:
+    seen: dict[str, Located] = {}
+    for item in expect_names(node, DomainError, f"can[{agent}]"):
+        if item.value not in behaviors:
+            raise item.error(DomainError, f"unknown behavior '{item.value}' for agent '{agent}'"
+                                          f"{did_you_mean(item.value, behaviors)}; "
+                                          f"{expected_one_of(behaviors)}")
+        if item.value in seen:
+            raise item.error(DomainError, f"duplicate behavior '{item.value}' in can[{agent}] "
+                                          f"(first at line {seen[item.value].line}, column "
+                                          f"{seen[item.value].column})")
+        seen[item.value] = item
+    return frozenset(seen)
+
+
+def _classes(node: Located) -> dict[str, tuple[str, ...]]:
+    """The built-in classes plus those declared under ``classes``."""
+    classes = dict(BUILTIN_CLASSES)
+    for cls, (key_node, value) in expect_mapping(node, DomainError, "'classes'").items():
+        if cls in BUILTIN_CLASSES:
+            raise key_node.error(DomainError, f"'{cls}' is a built-in class and cannot be "
+                                              "redeclared")
+        # class names are the keys of trajectory lines, so they follow the other names' rules
+        expect_names(key_node, DomainError, "'classes'")
+        kinds = []
+        for item in expect_names(value, DomainError, f"classes[{cls}]"):
+            if item.value not in ENTITY_KINDS:
+                raise item.error(DomainError, f"unknown entity kind '{item.value}' in class "
+                                              f"'{cls}'{did_you_mean(item.value, ENTITY_KINDS)}; "
+                                              f"{expected_one_of(ENTITY_KINDS)}")
+            kinds.append(item.value)
+        if not kinds:
+            raise value.error(DomainError, f"class '{cls}' needs at least one entity kind; "
+                                           f"{expected_one_of(ENTITY_KINDS)}")
+        classes[cls] = tuple(kinds)
+    return classes

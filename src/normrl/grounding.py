@@ -67,8 +67,12 @@ class Grounding:
         return Grounding.from_dict(merged)
 
     def _error(self, message: str, *key: str) -> GroundingError:
-        line, column = self.where.get(tuple(key), (None, None))
-        return GroundingError(message, self.path, line, column)
+        # a missing entry has no position of its own: point at the part, else the section
+        for end in range(len(key), -1, -1):
+            if tuple(key[:end]) in self.where:
+                line, column = self.where[tuple(key[:end])]
+                return GroundingError(message, self.path, line, column)
+        return GroundingError(message, self.path)
 
     def masks(self, institution: Institution, domain: Domain) -> GroundingMasks:
         """Check names and admissibility, then build the masks."""
@@ -122,11 +126,12 @@ def check_admissible(institution: Institution, domain: Domain, grounding: Ground
             for agent in agents:
                 a = domain.agents.index(agent)
                 if not any(can[a, domain.behaviors.index(b)] for b in behaviors):
+                    can_do = ", ".join(sorted(domain.can.get(agent, ()))) or "nothing"
                     raise grounding._error(
-                        f"grounding is not admissible: agent '{agent}' (role '{triple.role}') "
-                        f"cannot perform act '{triple.act}' needed by norm {norm}: behaviors "
-                        f"grounded to '{triple.act}': {', '.join(behaviors)}; '{agent}' can "
-                        f"{', '.join(sorted(domain.can.get(agent, ()))) or 'nothing'}",
+                        f"grounding is not admissible: agent '{agent}' of role '{triple.role}' "
+                        f"cannot perform act '{triple.act}', which norm {norm} needs: none of "
+                        f"the behaviors grounded to '{triple.act}' ({', '.join(behaviors)}) is "
+                        f"in can[{agent}] of the domain ({can_do})",
                         "acts", triple.act)
             if qualifier is not None and qualifier.reads_targets:
                 if triple.target in institution.roles:
@@ -135,11 +140,17 @@ def check_admissible(institution: Institution, domain: Domain, grounding: Ground
                 else:
                     objects = list(grounding.arts.get(triple.target, ()))
                 if not objects:
-                    raise grounding._error(
-                        f"'{triple.target}' grounds no object, but norm {norm} reads where "
-                        "its act is used or done; ground it under grounding.arts (a role in "
-                        "third place needs its agents listed among the domain's objects)",
-                        "arts", triple.target)
+                    raise grounding._error(_no_object_message(institution, norm, triple.target),
+                                           "arts", triple.target)
+
+
+def _no_object_message(institution: Institution, norm: object, target: str) -> str:
+    if target in institution.roles:
+        return (f"role '{target}' in the third place grounds no object, but norm {norm} reads "
+                f"where its act is used or done; list the agents of '{target}' among the "
+                "domain's objects")
+    return (f"art '{target}' grounds no object, but norm {norm} reads where its act is used "
+            "or done; add it under grounding.arts")
 
 
 def load_grounding(path: str | Path) -> Grounding:
@@ -154,10 +165,12 @@ def grounding_from_node(node: Located) -> Grounding:
     """From a mapping with a ``grounding`` key (a grounding file or a setting file)."""
     mapping = expect_mapping(node, GroundingError, "a grounding file")
     if "grounding" not in mapping:
-        raise node.error(GroundingError, "missing key 'grounding'")
+        raise node.error(GroundingError, "missing key 'grounding'; expected grounding: "
+                                         "{roles: ..., acts: ..., arts: ...}")
     section = expect_mapping(mapping["grounding"][1], GroundingError, "'grounding'")
     parts: dict[str, dict[str, tuple[str, ...]]] = {"roles": {}, "acts": {}, "arts": {}}
-    where: dict[tuple[str, ...], tuple[int, int]] = {}
+    where: dict[tuple[str, ...], tuple[int, int]] = {
+        (): (mapping["grounding"][0].line, mapping["grounding"][0].column)}
     for part, (key_node, value) in section.items():
         if part not in parts:
             raise key_node.error(GroundingError, f"unknown key '{part}' in grounding"
@@ -169,6 +182,10 @@ def grounding_from_node(node: Located) -> Grounding:
             where[(part, name)] = (name_node.line, name_node.column)
             items = expect_names(names, GroundingError, f"grounding.{part}.{name}")
             for item in items:
+                if (part, name, item.value) in where:
+                    line, _ = where[(part, name, item.value)]
+                    raise item.error(GroundingError, f"duplicate '{item.value}' in grounding."
+                                                     f"{part}.{name} (first at line {line})")
                 where[(part, name, item.value)] = (item.line, item.column)
             parts[part][name] = tuple(item.value for item in items)
     return Grounding(parts["roles"], parts["acts"], parts["arts"], path=node.path, where=where)

@@ -59,6 +59,7 @@ def load_setting(*paths: str | Path) -> Setting:
             found[section] = node
     for section in _MARKERS:
         if section not in found:
-            raise NormrlError(f"no {section} among {', '.join(map(str, paths))}")
+            raise NormrlError(f"no {section} among {', '.join(map(str, paths))}; expected an "
+                              "institution, a domain and a grounding, in one file or several")
     return Setting(institution_from_node(found["institution"]), domain_from_node(found["domain"]),
                    grounding_from_node(found["grounding"]))

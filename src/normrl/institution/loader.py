@@ -15,7 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from normrl._yaml import Located, expect_mapping, expect_names, load_located, load_located_text
+from normrl._yaml import (Located, describe, expect_mapping, expect_names, load_located,
+                          load_located_text)
 from normrl.errors import SpecError, did_you_mean, expected_one_of
 from normrl.institution.model import Institution, Norm, Triple
 from normrl.institution.notation import NotationError, ParsedNorm, Token, parse_norm_text
@@ -44,13 +45,16 @@ def institution_from_node(node: Located) -> Institution:
 
 
 def _institution_from_section(node: Located, mapping) -> Institution:
+    # in a setting file that also holds a domain or grounding, a typo may be meant for those
+    known = SECTION_KEYS + (OTHER_SECTION_KEYS if set(mapping) & set(OTHER_SECTION_KEYS) else ())
     for key, (key_node, _) in mapping.items():
         if key not in SECTION_KEYS and key not in OTHER_SECTION_KEYS:
-            raise key_node.error(SpecError, f"unknown key '{key}'{did_you_mean(key, SECTION_KEYS)}; "
-                                            f"{expected_one_of(SECTION_KEYS)}")
+            raise key_node.error(SpecError, f"unknown key '{key}'{did_you_mean(key, known)}; "
+                                            f"{expected_one_of(known)}")
     for required in SECTION_KEYS:
         if required not in mapping:
-            raise node.error(SpecError, f"missing key '{required}' in the institution")
+            raise node.error(SpecError, f"missing key '{required}' in the institution; an "
+                                        f"institution needs {', '.join(SECTION_KEYS)}")
     name = mapping["institution"][1]
     if not isinstance(name.value, str):
         raise name.error(SpecError, "expected the institution's name")
@@ -72,7 +76,8 @@ def _institution_from_section(node: Located, mapping) -> Institution:
     if not isinstance(norms_node.value, list):
         raise norms_node.error(SpecError, "expected a list of norms under 'norms'")
     kinds = {name: kind for name, (kind, _) in seen.items()}
-    norms = tuple(_norm_from_node(item, kinds) for item in norms_node.value)
+    in_flow = norms_node.style == "flow"
+    norms = tuple(_norm_from_node(item, kinds, in_flow) for item in norms_node.value)
     for index, norm in enumerate(norms):
         if norm in norms[:index]:
             raise SpecError(f"duplicate norm {norm}", norms_node.path, norm.line, norm.column)
@@ -80,20 +85,24 @@ def _institution_from_section(node: Located, mapping) -> Institution:
                        path=node.path)
 
 
-def _norm_from_node(node: Located, kinds: dict[str, str]) -> Norm:
+def _norm_from_node(node: Located, kinds: dict[str, str], in_flow: bool = False) -> Norm:
     if not isinstance(node.value, str):
-        raise node.error(SpecError, "expected a norm such as mustUse(Buyer, GetGoods, Goods)")
+        # an unquoted norm containing ': ' becomes a mapping; say how to keep it a string
+        hint = " (quote a norm that contains ': ')" if isinstance(node.value, dict) else ""
+        raise node.error(SpecError, "expected a norm such as mustUse(Buyer, GetGoods, Goods), "
+                                    f"got {describe(node.value)}{hint}")
     text = node.value
-    # a quoted scalar's text starts one column after its opening quote
-    base = node.column + (1 if node.quoted else 0)
 
     def fail(message: str, offset: int) -> SpecError:
-        return SpecError(message, node.path, node.line, base + offset)
+        return node.error_at(SpecError, message, offset)
 
     try:
         parsed: ParsedNorm = parse_norm_text(text)
     except NotationError as exc:
-        raise fail(f"{exc.message} in norm '{text}'", exc.offset) from None
+        # YAML splits an unquoted norm at its commas inside [...]: say so, not just "expected"
+        hint = ("; inside [...] quote each norm, or list the norms one per line with '- '"
+                if in_flow and not node.quoted else "")
+        raise fail(f"{exc.message} in norm '{text}'{hint}", exc.offset) from None
 
     qualifier = get_qualifier(parsed.qualifier.text)
     if qualifier is None:
@@ -103,7 +112,8 @@ def _norm_from_node(node: Located, kinds: dict[str, str]) -> Norm:
                    parsed.qualifier.offset)
     if len(parsed.triples) != qualifier.arity:
         word = "triple" if qualifier.arity == 1 else "triples"
-        raise fail(f"{qualifier.name} takes {qualifier.arity} {word}, got {len(parsed.triples)}",
+        raise fail(f"{qualifier.name} takes {qualifier.arity} {word}, got {len(parsed.triples)}; "
+                   f"expected {_written_form(qualifier.name, qualifier.arity)}",
                    parsed.qualifier.offset)
 
     def check(token: Token, allowed: tuple[str, ...], position: str) -> str:
@@ -127,3 +137,10 @@ def _norm_from_node(node: Located, kinds: dict[str, str]) -> Norm:
                               check(act, ("act",), f"the second place of {where}"),
                               check(target, ("art", "role"), f"the third place of {where}")))
     return Norm(qualifier.name, tuple(triples), node.line, node.column)
+
+
+def _written_form(qualifier: str, arity: int) -> str:
+    """How a norm of this arity is written, e.g. ``before((role, act, art), (role, act, art))``."""
+    if arity == 1:
+        return f"{qualifier}(role, act, art)"
+    return f"{qualifier}({', '.join(['(role, act, art)'] * arity)})"

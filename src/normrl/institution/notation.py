@@ -94,6 +94,10 @@ class _Parser:
                 self.take(",", "','")
         else:
             triples.append(self.triple_parts())
+            if self.peek().kind == ",":  # the usual slip: a fourth part
+                raise NotationError(f"expected ')' closing {qualifier.text}(...), found ','; a "
+                                    "triple has exactly three parts (role, act, art or role)",
+                                    self.peek().offset)
         self.take(")", f"')' closing {qualifier.text}(...)")
         self.take("end", "the end of the norm")
         return ParsedNorm(qualifier, tuple(triples))

@@ -106,7 +106,8 @@ def frame_from_atoms(domain: Domain, record: object, path: str = "<trajectory>",
         return TrajectoryError(message, path, line)
 
     if not isinstance(record, dict):
-        raise fail(f"expected a JSON object mapping classes to atoms, got {type(record).__name__}")
+        raise fail("expected a JSON object mapping classes to atoms, e.g. "
+                   f'{{"active": [["agent", "behavior"]]}}, got {_json_kind(record)}')
     frame = domain.empty_frame()
     for cls, atoms in record.items():
         signature = domain.classes.get(cls)
@@ -122,9 +123,12 @@ def frame_from_atoms(domain: Domain, record: object, path: str = "<trajectory>",
             index = []
             for kind, name in zip(signature, atom):
                 names = domain.names(kind)
-                if not isinstance(name, str) or name not in names:
+                if not isinstance(name, str):
+                    raise fail(f"expected {kind} names as strings in '{cls}', got "
+                               f"{json.dumps(name)}")
+                if name not in names:
                     raise fail(f"unknown {kind} {json.dumps(name)} in '{cls}'"
-                               f"{did_you_mean(str(name), names)}")
+                               f"{did_you_mean(name, names)}; {expected_one_of(names)}")
                 index.append(names.index(name))
             frame[cls][tuple(index)] = True
     return frame
@@ -157,11 +161,7 @@ def read_trajectory(path: str | Path, domain: Domain, progress: bool | None = No
             if frame_id is not None:
                 builder.extend(frame_id)
                 continue
-            try:
-                record = json.loads(text)
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                reason = getattr(exc, "msg", str(exc))
-                raise TrajectoryError(f"malformed JSON: {reason}", path, number) from None
+            record = _decode(raw, text, path, number)
             frame = frame_from_atoms(domain, record, path, number)
             if len(text_ids) < 100_000:
                 text_ids[text] = builder.add(frame)
@@ -171,6 +171,32 @@ def read_trajectory(path: str | Path, domain: Domain, progress: bool | None = No
         bar.update(size - bar.n)
         bar.close()
     return builder.build()
+
+
+def _decode(raw: bytes, text: bytes, path: str, number: int) -> object:
+    """One line's JSON; errors give the line and, where known, the column in the file."""
+    indent = len(raw) - len(raw.lstrip())  # ``text`` is stripped, columns count from ``raw``
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise TrajectoryError(f"malformed JSON: {exc.msg}; expected one JSON object per line",
+                              path, number, indent + exc.colno) from None
+    except UnicodeDecodeError as exc:
+        raise TrajectoryError(f"not UTF-8 text (invalid byte 0x{text[exc.start]:02x})", path,
+                              number, indent + exc.start + 1) from None
+    except (ValueError, RecursionError) as exc:  # absurd numbers or nesting that json refuses
+        raise TrajectoryError(f"malformed JSON: {exc}; expected one JSON object per line",
+                              path, number) from None
+
+
+def _json_kind(value: object) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return "a number"
+    return {str: "a string", list: "an array"}.get(type(value), type(value).__name__)
 
 
 def _progress_bar(size: int, progress: bool | None):

@@ -1,0 +1,137 @@
+"""Store layouts and the per-episode randomisation (item placement, start cell and heading).
+
+The walls, shelves, register and door of a size are fixed; an episode draws which shelf cell
+holds each item (a random injection of items into shelf cells) and Robby's free start cell
+and heading from its key.
+
+Legend: ``#`` wall, ``S`` shelf cell (an item may stand on it), ``R`` register, ``D`` door
+(in the border wall), ``.`` floor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+LAYOUTS = {
+    3: (
+        "####D####",
+        "#.......#",
+        "#.SS.SS.#",
+        "#.......#",
+        "#...R...#",
+        "#.......#",
+        "#.SS.SS.#",
+        "#.......#",
+        "#########",
+    ),
+    13: (
+        "#######D#######",
+        "#.............#",
+        "#.SSSS...SSSS.#",
+        "#.............#",
+        "#.SSSS...SSSS.#",
+        "#.............#",
+        "#......R......#",
+        "#.............#",
+        "#.SSSS...SSSS.#",
+        "#.............#",
+        "#.SSSS...SSSS.#",
+        "#.............#",
+        "###############",
+    ),
+}
+
+FREE, OBSTACLE = 0, 1  # cell codes; an object o occupies code 2 + o
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A parsed layout: numpy constants the jitted step closes over."""
+
+    rows: tuple[str, ...]
+    walls: np.ndarray  # bool[H, W]: wall or shelf (everything a robot cannot enter but floor)
+    shelves: np.ndarray  # int32[S, 2]: shelf cells (y, x)
+    free: np.ndarray  # int32[F, 2]: floor cells, the possible start cells
+    fixed: dict[str, tuple[int, int]]  # marker letter -> cell (register R, door D, ...)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.walls.shape
+
+    @classmethod
+    def parse(cls, rows: tuple[str, ...], markers: str = "RD") -> Layout:
+        if len({len(r) for r in rows}) != 1:
+            raise ValueError("layout rows differ in length")
+        grid = np.array([list(r) for r in rows])
+        fixed = {m: tuple(int(v) for v in np.argwhere(grid == m)[0]) for m in markers
+                 if (grid == m).any()}
+        return cls(rows, grid != ".", np.argwhere(grid == "S").astype(np.int32),
+                   np.argwhere(grid == ".").astype(np.int32), fixed)
+
+    def base_codes(self, fixed_objects: dict[str, int]) -> np.ndarray:
+        """int8[H, W]: FREE, OBSTACLE, or 2 + object index for the fixed objects."""
+        codes = np.where(self.walls, OBSTACLE, FREE).astype(np.int8)
+        for marker, obj in fixed_objects.items():
+            codes[self.fixed[marker]] = 2 + obj
+        return codes
+
+
+def sample_placement(key: jax.Array, layout: Layout, num_items: int):
+    """``(item_cell int32[I, 2], pos int32[2], heading int32)`` for a new episode."""
+    if num_items > len(layout.shelves):
+        raise ValueError(f"{num_items} items but only {len(layout.shelves)} shelf cells")
+    k_items, k_pos, k_heading = jax.random.split(key, 3)
+    order = jax.random.permutation(k_items, len(layout.shelves))[:num_items]
+    item_cell = jnp.asarray(layout.shelves)[order]
+    pos = jnp.asarray(layout.free)[jax.random.randint(k_pos, (), 0, len(layout.free))]
+    heading = jax.random.randint(k_heading, (), 0, 8)
+    return item_cell, pos, heading
+
+
+def ray_table(max_length: float, rays: int = 7, spread_degrees: float = 90.0):
+    """Cells each ray crosses, per heading: ``(offsets int32[8, R, L, 2], dist float32[8, R, L],
+    valid bool[8, R, L])``.
+
+    Ray r of heading h points ``45·h + spread·(2r/(R-1) - 1)`` degrees clockwise from north
+    (ML-Agents: rays spread evenly across ±spread). Cells are listed in the order the ray enters
+    them; where it passes exactly through a cell corner both side cells are listed, so a ray
+    never slips between two diagonally touching obstacles.
+    """
+    per_heading = []
+    for heading in range(8):
+        per_ray = []
+        for r in range(rays):
+            angle = np.deg2rad(45.0 * heading + spread_degrees * (2 * r / (rays - 1) - 1))
+            dy, dx = -np.cos(angle), np.sin(angle)
+            cells: list[tuple[int, int]] = []
+            dists: list[float] = []
+            prev = (0, 0)
+            for s in np.arange(0.01, max_length + 1e-9, 0.01):
+                cell = (int(np.floor(0.5 + s * dy + 1e-9)), int(np.floor(0.5 + s * dx + 1e-9)))
+                if cell == prev:
+                    continue
+                if cell[0] != prev[0] and cell[1] != prev[1]:  # through a corner
+                    for side in ((cell[0], prev[1]), (prev[0], cell[1])):
+                        if side not in cells:
+                            cells.append(side)
+                            dists.append(float(np.hypot(*side)))
+                if cell not in cells:
+                    cells.append(cell)
+                    dists.append(float(np.hypot(*cell)))
+                prev = cell
+            per_ray.append((cells, dists))
+        per_heading.append(per_ray)
+    length = max(len(c) for ray in per_heading for c, _ in ray)
+    offsets = np.zeros((8, rays, length, 2), dtype=np.int32)
+    dist = np.full((8, rays, length), max_length, dtype=np.float32)
+    valid = np.zeros((8, rays, length), dtype=bool)
+    for h, ray in enumerate(per_heading):
+        for r, (cells, dists) in enumerate(ray):
+            offsets[h, r, : len(cells)] = cells
+            dist[h, r, : len(cells)] = dists
+            valid[h, r, : len(cells)] = True
+    return offsets, dist, valid

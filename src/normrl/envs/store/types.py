@@ -1,0 +1,52 @@
+"""The store's state and parameters (JAX pytrees) and its fixed vocabulary."""
+
+from __future__ import annotations
+
+import chex
+import jax
+
+from normrl.grounding import GroundingMasks
+from normrl.rewards import RewardCarry, RewardParams
+from normrl.semantics.monitor import MonitorState
+
+AGENT = "robby"
+BEHAVIORS = ("forward", "backward", "left", "right", "wait", "pick", "transfer", "open_door")
+FORWARD, BACKWARD, LEFT, RIGHT, WAIT, PICK, TRANSFER, OPEN_DOOR = range(len(BEHAVIORS))
+# the abstract view keeps these behaviors as they are; every other action is an act
+MOVEMENT = (FORWARD, BACKWARD, LEFT, RIGHT, WAIT)
+ITEMS_13 = ("battery", "drill", "ax", "screwdriver", "hammer", "wrench", "pliers", "tape",
+            "glue", "nails", "ladder", "rope", "flashlight")
+ITEMS_3 = ITEMS_13[:3]
+FIXED_OBJECTS = ("register", "door")
+
+# (dy, dx) of the 8 headings, clockwise from north; y grows downwards
+DIRECTIONS = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))
+
+
+@chex.dataclass(frozen=True)
+class StoreParams:
+    """Everything an episode may vary without recompiling."""
+
+    groundings: GroundingMasks  # G stacked candidates, leading axis G
+    grounding_logits: jax.Array  # float32[G]: log-weights of the candidates
+    reward: RewardParams
+    max_steps: jax.Array  # int32: time limit (truncation)
+    transfer_range: jax.Array  # int32: Chebyshev radius around the register where transfer works
+    near_radius: jax.Array  # int32: Chebyshev radius of ``near``
+
+
+@chex.dataclass(frozen=True)
+class StoreState:
+    pos: jax.Array  # int32[2] (y, x)
+    heading: jax.Array  # int32 in 0..7, index into DIRECTIONS
+    item_cell: jax.Array  # int32[I, 2]: shelf cell of each item, (-1, -1) while held
+    held: jax.Array  # int32: index of the held item, -1 for none
+    door_open: jax.Array  # bool
+    motion: jax.Array  # int32[2]: displacement of the last step
+    executed: jax.Array  # bool[B]: behaviors executed so far in this episode
+    last: jax.Array  # int32: behavior executed in the last step, -1 if it failed
+    t: jax.Array  # int32: steps taken
+    masks: GroundingMasks  # this episode's grounding
+    monitor: MonitorState
+    carry: RewardCarry
+    ns: jax.Array  # int8[N]

@@ -1,0 +1,29 @@
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _load_example(name: str):
+    """Import a module from examples/ by file name (they are scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location(f"examples_{name}", ROOT / "examples" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def never_at():
+    """The user-defined qualifier of the docs (examples/never_at.py), registered."""
+    import normrl
+
+    qualifier = _load_example("never_at").NEVER_AT
+    normrl.register_qualifier(qualifier, replace=True)
+    return qualifier
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
