@@ -1,0 +1,190 @@
+"""Training configuration: one typed, frozen dataclass that is also the CLI.
+
+Each field's docstring (the string literal under it) is its ``--help`` line. Presets are
+named sets of overrides; explicit flags win over the preset.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import json
+import typing
+from dataclasses import dataclass, fields
+from functools import cache
+from typing import Any, Literal, get_args, get_origin
+
+from normrl.errors import NormrlError
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    env: str = "Store3-v0"
+    """Environment id (Store-v0, Store3-v0, FactoryYard-v0)."""
+    institution: str = "store-basic"
+    """Institution: store-basic (3 norms), store (5 norms) or a YAML path."""
+    view: Literal["standard", "abstract"] = "abstract"
+    """Observation and action view."""
+    reward: Literal["adherence", "transitions", "stop_after_violation",
+                    "restart_after_violation"] = "restart_after_violation"
+    """Norm reward family."""
+    goods: tuple[str, ...] = ()
+    """Goods grounding: one item, or several to draw one per episode (default: the domain's)."""
+    preset: Literal["paper", "fast", "none"] = "fast"
+    """Hyper-parameter preset applied before explicit flags."""
+    seeds: int = 1
+    """Independent trials, run at once with vmap."""
+    seed: int = 0
+    """Seed of the first trial (trial i uses seed + i)."""
+    total_steps: int = 1_000_000
+    """Environment steps per trial."""
+    num_envs: int = 16
+    """Parallel environments per trial."""
+    num_steps: int = 1024
+    """Time horizon: steps per environment between updates."""
+    minibatch_size: int = 1024
+    """Samples per gradient step."""
+    epochs: int = 3
+    """Passes over each rollout."""
+    lr: float = 3e-4
+    """Adam learning rate."""
+    anneal_lr: bool = False
+    """Linearly decay the learning rate to zero."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    clip: float = 0.2
+    """PPO clipping range."""
+    entropy: float = 6e-3
+    """Entropy bonus coefficient (ML-Agents beta)."""
+    value_coef: float = 0.5
+    """Value loss coefficient."""
+    max_grad_norm: float = 0.5
+    """Gradient clipping by global norm."""
+    hidden: tuple[int, ...] = (256, 256, 256)
+    """Hidden layer sizes of actor and critic."""
+    max_steps: int = 2000
+    """Episode time limit."""
+    log_every: int = 10
+    """Updates between metric rows (and progress bar refreshes)."""
+    checkpoint_every: int = 50
+    """Updates between checkpoints."""
+    out: str = "runs/train"
+    """Output directory."""
+
+    @property
+    def batch_size(self) -> int:
+        return self.num_envs * self.num_steps
+
+    @property
+    def num_updates(self) -> int:
+        return max(1, self.total_steps // self.batch_size)
+
+    @property
+    def num_minibatches(self) -> int:
+        return max(1, self.batch_size // self.minibatch_size)
+
+    def validate(self) -> TrainConfig:
+        for name in ("seeds", "total_steps", "num_envs", "num_steps", "minibatch_size", "epochs",
+                     "max_steps", "log_every", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise NormrlError(f"--{name.replace('_', '-')} must be at least 1, got "
+                                  f"{getattr(self, name)}")
+        if self.batch_size % self.minibatch_size:
+            raise NormrlError(f"--minibatch-size {self.minibatch_size} must divide num_envs x "
+                              f"num_steps = {self.batch_size}")
+        if not self.hidden:
+            raise NormrlError("--hidden needs at least one layer size")
+        return self
+
+    def to_json(self) -> dict[str, Any]:
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+                for f in fields(self)}
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> TrainConfig:
+        known = {f.name: f for f in fields(cls)}
+        unknown = set(data) - set(known)
+        if unknown:
+            raise NormrlError(f"unknown config field '{sorted(unknown)[0]}'")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+        return cls(**values).validate()
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # semantics.md §7: the paper's ML-Agents settings
+    "paper": dict(entropy=6e-3, gamma=0.99, gae_lambda=0.95, lr=3e-4, hidden=(256, 256, 256),
+                  num_steps=1024, minibatch_size=1024, num_envs=16, epochs=3, clip=0.2),
+    # tuned for a 2-core CPU: many small envs and a small network, see docs/training.md
+    "fast": dict(entropy=1e-2, gamma=0.99, gae_lambda=0.95, lr=1e-3, hidden=(64, 64),
+                 num_steps=64, minibatch_size=1024, num_envs=128, epochs=4, clip=0.2,
+                 anneal_lr=True),
+    "none": {},
+}
+
+
+def with_preset(config: TrainConfig, explicit: set[str] = frozenset()) -> TrainConfig:
+    overrides = {k: v for k, v in PRESETS[config.preset].items() if k not in explicit}
+    return dataclasses.replace(config, **overrides)
+
+
+@cache
+def field_docs(cls: type) -> dict[str, str]:
+    """The string literal under each field of a dataclass, from its source."""
+    tree = ast.parse(inspect.getsource(cls))
+    body = tree.body[0].body
+    docs = {}
+    for node, following in zip(body, body[1:]):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(following, ast.Expr) and isinstance(following.value, ast.Constant)
+                and isinstance(following.value.value, str)):
+            docs[node.target.id] = following.value.value
+    return docs
+
+
+def add_dataclass_arguments(parser: argparse.ArgumentParser, cls: type,
+                            skip: tuple[str, ...] = ()) -> None:
+    """One ``--flag`` per field; defaults left as None so explicit flags can be told apart."""
+    docs = field_docs(cls)
+    hints = typing.get_type_hints(cls)
+    for f in fields(cls):
+        if f.name in skip:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        hint, default = hints[f.name], f.default
+        help_text = f"{docs.get(f.name, '')} (default: {_show(default)})"
+        if hint is bool:
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
+                                help=help_text)
+        elif get_origin(hint) is Literal:
+            parser.add_argument(flag, choices=get_args(hint), default=None, help=help_text)
+        elif get_origin(hint) is tuple:
+            element = get_args(hint)[0]
+            parser.add_argument(flag, type=element, nargs="*", default=None, help=help_text,
+                                metavar=element.__name__.upper())
+        else:
+            parser.add_argument(flag, type=hint, default=None, help=help_text,
+                                metavar=hint.__name__.upper())
+
+
+def _show(value: Any) -> str:
+    return " ".join(map(str, value)) if isinstance(value, tuple) else str(value)
+
+
+def config_from_args(args: argparse.Namespace, cls: type = TrainConfig,
+                     base: TrainConfig | None = None) -> TrainConfig:
+    """Preset first, then every flag given on the command line."""
+    explicit = {f.name: getattr(args, f.name) for f in fields(cls)
+                if getattr(args, f.name, None) is not None}
+    explicit = {k: tuple(v) if isinstance(v, list) else v for k, v in explicit.items()}
+    config = dataclasses.replace(base or cls(), **explicit)
+    return with_preset(config, set(explicit)).validate()
+
+
+def dumps(config: TrainConfig) -> str:
+    return json.dumps(config.to_json(), indent=2)
+
+

@@ -1,0 +1,205 @@
+"""PPO in JAX (PureJaxRL style): a training run is one jit-compiled function of a key.
+
+    trainer = PPO(config, env, env_params)
+    runner = trainer.init(key)                          # or jax.vmap(trainer.init)(keys)
+    runner, metrics = trainer.train_chunk(runner, n)    # n updates inside one lax.scan
+    runner, metrics = trainer.train(key)                # the whole run
+
+Seeds are a leading axis: :func:`vmapped` runs many trials as one program. Each update
+rolls out ``num_envs × num_steps`` steps with auto-reset, computes GAE, and runs
+``epochs`` passes of shuffled minibatches. Episode end by the time limit is treated as
+termination (no bootstrap); with a 2000-step limit and a 1e-4 step penalty the bias is
+negligible and it keeps the rollout free of a second critic pass.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from normrl.train.config import TrainConfig
+from normrl.train.networks import actor_critic, init_actor_critic
+
+
+class Runner(NamedTuple):
+    params: Any
+    opt_state: Any
+    env_state: Any
+    obs: jax.Array
+    key: jax.Array
+    update: jax.Array  # int32: updates done
+    episode_return: jax.Array  # float32[E]: running return of each env's current episode
+    episode_length: jax.Array  # int32[E]
+
+
+class Transition(NamedTuple):
+    obs: jax.Array
+    action: jax.Array
+    log_prob: jax.Array
+    value: jax.Array
+    reward: jax.Array
+    done: jax.Array
+
+
+def _scalar_reward(reward: jax.Array) -> jax.Array:
+    # single-agent environments may report reward per agent with one agent
+    return reward.reshape(reward.shape[:1] + (-1,))[:, 0] if reward.ndim > 1 else reward
+
+
+class PPO:
+    def __init__(self, config: TrainConfig, env, env_params):
+        self.config = config
+        self.env = env
+        self.env_params = env_params
+        c = config
+        schedule = (optax.linear_schedule(c.lr, 0.0, c.num_updates * c.epochs * c.num_minibatches)
+                    if c.anneal_lr else c.lr)
+        self.optimizer = optax.chain(optax.clip_by_global_norm(c.max_grad_norm),
+                                     optax.adam(schedule, eps=1e-5))
+
+    # ---- setup -------------------------------------------------------------------------
+    def init(self, key: jax.Array) -> Runner:
+        c = self.config
+        key, net_key, env_key = jax.random.split(key, 3)
+        params = init_actor_critic(net_key, self.env.observation_size, self.env.num_actions,
+                                   c.hidden)
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(
+            jax.random.split(env_key, c.num_envs), self.env_params)
+        return Runner(params, self.optimizer.init(params), env_state, obs, key,
+                      jnp.int32(0), jnp.zeros(c.num_envs, jnp.float32),
+                      jnp.zeros(c.num_envs, jnp.int32))
+
+    # ---- one update ----------------------------------------------------------------------
+    def update(self, runner: Runner, _=None):
+        c, env = self.config, self.env
+        step = jax.vmap(env.step_autoreset, in_axes=(0, 0, 0, None))
+        num_norms = self._num_norms()
+        zero_stats = {"episodes": jnp.float32(0), "return": jnp.float32(0),
+                      "length": jnp.float32(0), "adherence": jnp.float32(0),
+                      "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms)}
+
+        def one_step(carry, _):
+            runner, stats = carry
+            key, action_key, step_key = jax.random.split(runner.key, 3)
+            logits, value = actor_critic(runner.params, runner.obs)
+            action = jax.random.categorical(action_key, logits)
+            log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[:, None], 1)[:, 0]
+            obs, env_state, reward, terminated, truncated, info = step(
+                jax.random.split(step_key, c.num_envs), runner.env_state, action, self.env_params)
+            reward = _scalar_reward(reward).astype(jnp.float32)
+            done = terminated | truncated
+            transition = Transition(runner.obs, action, log_prob, value, reward, done)
+            ep_return = runner.episode_return + reward
+            ep_length = runner.episode_length + 1
+            ended = done.astype(jnp.float32)
+            ns = info["ns"]
+            stats = {
+                "episodes": stats["episodes"] + ended.sum(),
+                "return": stats["return"] + (ep_return * ended).sum(),
+                "length": stats["length"] + (ep_length * ended).sum(),
+                "adherence": stats["adherence"] + (info["adheres"] * ended).sum(),
+                "fulfilled": stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0),
+                "violated": stats["violated"] + ((ns == 2) * ended[:, None]).sum(0),
+            }
+            runner = runner._replace(env_state=env_state, obs=obs, key=key,
+                                     episode_return=jnp.where(done, 0.0, ep_return),
+                                     episode_length=jnp.where(done, 0, ep_length))
+            return (runner, stats), transition
+
+        (runner, stats), batch = jax.lax.scan(one_step, (runner, zero_stats), None, c.num_steps)
+        _, last_value = actor_critic(runner.params, runner.obs)
+        advantages, targets = gae(batch, last_value, c.gamma, c.gae_lambda)
+        runner, losses = self._learn(runner, batch, advantages, targets)
+        count = jnp.maximum(stats["episodes"], 1.0)
+        metrics = {
+            "episodes": stats["episodes"],
+            "episode_return": stats["return"] / count,
+            "episode_length": stats["length"] / count,
+            "adherence_rate": stats["adherence"] / count,
+            "norm_fulfilled": stats["fulfilled"] / count,
+            "norm_violated": stats["violated"] / count,
+            **losses,
+        }
+        return runner._replace(update=runner.update + 1), metrics
+
+    def _num_norms(self) -> int:
+        num_norms = getattr(self.env, "num_norms", None)
+        return int(num_norms if num_norms is not None else self.env.monitor.num_norms)
+
+    def _learn(self, runner: Runner, batch: Transition, advantages, targets):
+        c = self.config
+        flat = jax.tree.map(lambda x: x.reshape((c.batch_size,) + x.shape[2:]),
+                            (batch, advantages, targets))
+
+        def loss_fn(params, minibatch):
+            (tr, adv, target) = minibatch
+            logits, value = actor_critic(params, tr.obs)
+            log_probs = jax.nn.log_softmax(logits)
+            log_prob = jnp.take_along_axis(log_probs, tr.action[:, None], 1)[:, 0]
+            ratio = jnp.exp(log_prob - tr.log_prob)
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            policy_loss = -jnp.minimum(ratio * adv,
+                                       jnp.clip(ratio, 1 - c.clip, 1 + c.clip) * adv).mean()
+            value_clipped = tr.value + jnp.clip(value - tr.value, -c.clip, c.clip)
+            value_loss = 0.5 * jnp.maximum((value - target) ** 2,
+                                           (value_clipped - target) ** 2).mean()
+            entropy = -(jnp.exp(log_probs) * log_probs).sum(-1).mean()
+            total = policy_loss + c.value_coef * value_loss - c.entropy * entropy
+            approx_kl = ((ratio - 1) - jnp.log(ratio)).mean()
+            return total, {"policy_loss": policy_loss, "value_loss": value_loss,
+                           "entropy": entropy, "approx_kl": approx_kl}
+
+        def minibatch_step(carry, minibatch):
+            params, opt_state = carry
+            grads, info = jax.grad(loss_fn, has_aux=True)(params, minibatch)
+            updates, opt_state = self.optimizer.update(grads, opt_state, params)
+            return (optax.apply_updates(params, updates), opt_state), info
+
+        def epoch(carry, key):
+            order = jax.random.permutation(key, c.batch_size)
+            shuffled = jax.tree.map(
+                lambda x: x[order].reshape((c.num_minibatches, c.minibatch_size) + x.shape[1:]),
+                flat)
+            return jax.lax.scan(minibatch_step, carry, shuffled)
+
+        key, epoch_key = jax.random.split(runner.key)
+        (params, opt_state), info = jax.lax.scan(
+            epoch, (runner.params, runner.opt_state), jax.random.split(epoch_key, c.epochs))
+        losses = jax.tree.map(jnp.mean, info)
+        return runner._replace(params=params, opt_state=opt_state, key=key), losses
+
+    # ---- whole runs ------------------------------------------------------------------------
+    def train_chunk(self, runner: Runner, num_updates: int):
+        return jax.lax.scan(self.update, runner, None, num_updates)
+
+    def train(self, key: jax.Array):
+        return self.train_chunk(self.init(key), self.config.num_updates)
+
+
+def gae(batch: Transition, last_value: jax.Array, gamma: float, lam: float):
+    """Generalised advantage estimates and value targets, by a reverse scan over time."""
+    def backward(carry, transition):
+        advantage, next_value = carry
+        not_done = 1.0 - transition.done.astype(jnp.float32)
+        delta = transition.reward + gamma * next_value * not_done - transition.value
+        advantage = delta + gamma * lam * not_done * advantage
+        return (advantage, transition.value), advantage
+
+    _, advantages = jax.lax.scan(backward, (jnp.zeros_like(last_value), last_value), batch,
+                                 reverse=True)
+    return advantages, advantages + batch.value
+
+
+@partial(jax.jit, static_argnums=(0, 2))
+def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int):
+    """``num_updates`` updates of every trial at once (a leading seed axis on ``runners``)."""
+    return jax.vmap(lambda r: trainer.train_chunk(r, num_updates))(runners)
+
+
+@partial(jax.jit, static_argnums=0)
+def init_vmapped(trainer: PPO, keys: jax.Array) -> Runner:
+    return jax.vmap(trainer.init)(keys)

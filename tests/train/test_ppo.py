@@ -1,0 +1,39 @@
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import numpy as np
+from toy_env import Corridor
+
+from normrl.train.config import TrainConfig
+from normrl.train.ppo import PPO, init_vmapped, train_chunk_vmapped
+
+CONFIG = TrainConfig(preset="none", num_envs=16, num_steps=32, minibatch_size=128, epochs=4,
+                     lr=3e-3, hidden=(32,), total_steps=16 * 32 * 40, entropy=1e-2)
+
+
+def test_ppo_learns_the_corridor_and_seeds_differ():
+    env = Corridor()
+    trainer = PPO(CONFIG, env, env.default_params())
+    runners = init_vmapped(trainer, jax.random.split(jax.random.key(0), 2))
+    runners, metrics = train_chunk_vmapped(trainer, runners, CONFIG.num_updates)
+    adherence = np.asarray(metrics["adherence_rate"])  # [seeds, updates]
+    assert adherence.shape == (2, CONFIG.num_updates)
+    assert adherence[:, 0].mean() < 0.3  # the first, random policy rarely pays at the end
+    assert (adherence[:, -5:].mean(axis=1) > 0.9).all()
+    assert not np.allclose(adherence[0], adherence[1])  # two trials, two seeds
+
+
+def test_chunked_training_equals_one_run():
+    env = Corridor()
+    config = dataclasses.replace(CONFIG, total_steps=16 * 32 * 6)
+    trainer = PPO(config, env, env.default_params())
+    runners = init_vmapped(trainer, jax.random.split(jax.random.key(1), 1))
+    whole, whole_metrics = train_chunk_vmapped(trainer, runners, 6)
+    part, first = train_chunk_vmapped(trainer, runners, 2)
+    part, second = train_chunk_vmapped(trainer, part, 4)
+    np.testing.assert_array_equal(np.asarray(whole_metrics["episode_return"]),
+                                  np.concatenate([first["episode_return"], second["episode_return"]], 1))
+    for a, b in zip(jax.tree.leaves(whole.params), jax.tree.leaves(part.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
