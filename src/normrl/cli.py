@@ -76,7 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.handler(args)
     except NormrlError as exc:
         # one line, always: scripts and editors read the first line as file:line:col
-        print(f"normrl: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f"normrl: error: {' '.join(str(exc).splitlines())}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("normrl: interrupted", file=sys.stderr)

@@ -23,7 +23,7 @@ import numpy as np
 from normrl._yaml import Located, expect_mapping, expect_names, load_located, load_located_text
 from normrl.domain import Domain
 from normrl.errors import GroundingError, did_you_mean, expected_one_of
-from normrl.institution.model import Institution
+from normrl.institution.model import Institution, Norm
 from normrl.semantics.qualifiers import get_qualifier
 
 PARTS = (("roles", "role", "agent"), ("acts", "act", "behavior"), ("arts", "art", "object"))
@@ -144,7 +144,7 @@ def check_admissible(institution: Institution, domain: Domain, grounding: Ground
                                            "arts", triple.target)
 
 
-def _no_object_message(institution: Institution, norm: object, target: str) -> str:
+def _no_object_message(institution: Institution, norm: Norm, target: str) -> str:
     if target in institution.roles:
         return (f"role '{target}' in the third place grounds no object, but norm {norm} reads "
                 f"where its act is used or done; list the agents of '{target}' among the "

@@ -146,27 +146,32 @@ def read_trajectory(path: str | Path, domain: Domain, progress: bool | None = No
     text_ids: dict[bytes, int] = {}
     previous: bytes | None = None
     bar = _progress_bar(size, progress)
-    with handle:
-        for number, raw in enumerate(handle, start=1):
-            if bar is not None and number % 65536 == 0:
-                bar.update(handle.tell() - bar.n)
-            text = raw.strip()
-            if not text:
-                continue
-            if text == previous:  # the common case in long trajectories: nothing changed
-                builder.extend(builder.run_frame[-1])
-                continue
-            previous = text
-            frame_id = text_ids.get(text)
-            if frame_id is not None:
-                builder.extend(frame_id)
-                continue
-            record = _decode(raw, text, path, number)
-            frame = frame_from_atoms(domain, record, path, number)
-            if len(text_ids) < 100_000:
-                text_ids[text] = builder.add(frame)
-            else:
-                builder.add(frame)
+    try:
+        with handle:
+            for number, raw in enumerate(handle, start=1):
+                if bar is not None and number % 65536 == 0:
+                    bar.update(handle.tell() - bar.n)
+                text = raw.strip()
+                if not text:
+                    continue
+                if text == previous:  # the common case in long trajectories: nothing changed
+                    builder.extend(builder.run_frame[-1])
+                    continue
+                previous = text
+                frame_id = text_ids.get(text)
+                if frame_id is not None:
+                    builder.extend(frame_id)
+                    continue
+                record = _decode(raw, text, path, number)
+                frame = frame_from_atoms(domain, record, path, number)
+                if len(text_ids) < 100_000:
+                    text_ids[text] = builder.add(frame)
+                else:
+                    builder.add(frame)
+    except TrajectoryError:
+        if bar is not None:  # clear the bar first, so the error gets a line of its own
+            bar.close()
+        raise
     if bar is not None:
         bar.update(size - bar.n)
         bar.close()
