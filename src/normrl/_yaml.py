@@ -197,3 +197,15 @@ def expect_names(node: Located, cls: type[NormrlError], what: str) -> list[Locat
 
 def _is_identifier(text: str) -> bool:
     return text[:1].isalpha() and all(ch.isalnum() or ch in "_-" for ch in text)
+
+
+def nested_section(node: Located, section: str) -> Located | None:
+    """The mapping under ``section`` when a setting file nests it (``institution: {name: ...}``),
+    with its ``name`` key read as the section's name key; None for a flat file."""
+    if not isinstance(node.value, dict) or section not in node.value:
+        return None
+    inner = node.value[section][1]
+    if not isinstance(inner.value, dict):
+        return None
+    mapping = {(section if key == "name" else key): entry for key, entry in inner.value.items()}
+    return Located(mapping, inner.path, inner.line, inner.column)

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from normrl._yaml import Located, expect_mapping, expect_names, load_located, load_located_text
+from normrl._yaml import (Located, expect_mapping, expect_names, load_located, load_located_text,
+                          nested_section)
 from normrl.errors import DomainError, did_you_mean, expected_one_of
 
 ENTITY_KINDS = ("agent", "behavior", "object")
@@ -79,9 +80,9 @@ def parse_domain(text: str, path: str = "<string>") -> Domain:
 
 def domain_from_node(node: Located) -> Domain:
     mapping = expect_mapping(node, DomainError, "a domain")
-    name_node = mapping.get("domain", (None, None))[1]
-    if name_node is not None and isinstance(name_node.value, dict):
-        return domain_from_node(name_node)
+    nested = nested_section(node, "domain")
+    if nested is not None:
+        return domain_from_node(nested)
     # in a setting file that also holds an institution or grounding, a typo may be meant for those
     known = SECTION_KEYS + (OTHER_SECTION_KEYS if set(mapping) & set(OTHER_SECTION_KEYS) else ())
     for key, (key_node, _) in mapping.items():

@@ -90,5 +90,6 @@ def format_table(report: VerifyReport) -> str:
     lines.insert(1, "  ".join("-" * w for w in widths))
     verdict = "adheres" if report.adheres else "does not adhere"
     lines.append("")
-    lines.append(f"{report.steps} steps: the trajectory {verdict} to the institution")
+    steps = f"{report.steps} step" + ("" if report.steps == 1 else "s")
+    lines.append(f"{steps}: the trajectory {verdict} to the institution")
     return "\n".join(lines)

@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from normrl._yaml import (Located, describe, expect_mapping, expect_names, load_located,
-                          load_located_text)
+                          load_located_text, nested_section)
 from normrl.errors import SpecError, did_you_mean, expected_one_of
 from normrl.institution.model import Institution, Norm, Triple
 from normrl.institution.notation import NotationError, ParsedNorm, Token, parse_norm_text
@@ -38,9 +38,9 @@ def parse_institution(text: str, path: str = "<string>") -> Institution:
 
 def institution_from_node(node: Located) -> Institution:
     mapping = expect_mapping(node, SpecError, "an institution")
-    name_node = mapping.get("institution", (None, None))[1]
-    if name_node is not None and isinstance(name_node.value, dict):  # nested section
-        return institution_from_node(name_node)
+    nested = nested_section(node, "institution")
+    if nested is not None:
+        return institution_from_node(nested)
     return _institution_from_section(node, mapping)
 
 
