@@ -1,0 +1,1 @@
+"""Training: the JAX PPO trainer, its configuration, checkpoints, metrics and evaluation."""

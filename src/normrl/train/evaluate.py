@@ -1,0 +1,139 @@
+"""Evaluate a trained policy: adherence rate, episode length (and its ratio to the planner's
+optimum where a planner exists), each norm's violation rate, over N seeded episodes.
+
+The policy's environment may differ from the one it was trained in — that is the transfer
+of an abstract policy (another grounding, the factory yard) — as long as the observation
+and action layouts match; a mismatch is refused with a clear error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from normrl.train.checkpoint import CheckpointError, load_checkpoint, read_header
+from normrl.train.config import TrainConfig
+from normrl.train.networks import actor_critic
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    episodes: int
+    adherence_rate: float
+    mean_length: float
+    mean_optimal_length: float | None
+    length_ratio: float | None  # mean over adherent episodes of length / optimum
+    norm_violation_rate: list[float]
+    norms: list[str]
+
+    def to_json(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def load_policy(path: str | Path, seed: int | None = None) -> tuple[dict, TrainConfig, dict]:
+    """The actor-critic parameters of one trial of a checkpoint (default: the trial with the
+    best final adherence in its summary, else trial 0), its config and header."""
+    header = read_header(path)
+    config = TrainConfig.from_json(header["config"])
+    runners, header = load_checkpoint(path, _runner_template(config))
+    if seed is None:
+        seed = _best_seed(Path(path).parent, config.seeds)
+    if not 0 <= seed < config.seeds:
+        raise CheckpointError(f"trial {seed} does not exist; it has {config.seeds}", str(path))
+    return jax.tree.map(lambda x: x[seed], runners.params), config, header
+
+
+def _runner_template(config: TrainConfig, params_template):
+    from normrl.train.ppo import PPO, init_vmapped
+    from normrl.train.run import make_env
+
+    env, env_params = make_env(config)
+    trainer = PPO(config, env, env_params)
+    return jax.eval_shape(lambda k: init_vmapped(trainer, k),
+                          jax.vmap(jax.random.PRNGKey)(jnp.arange(config.seeds)))
+
+
+def _best_seed(directory: Path, seeds: int) -> int:
+    import json
+
+    summary = directory / "summary.json"
+    if summary.exists():
+        final = json.loads(summary.read_text()).get("final_adherence") or []
+        if len(final) == seeds:
+            return int(np.argmax(final))
+    return 0
+
+
+def check_layout(env, header: dict, path: str | Path) -> None:
+    if (env.observation_size, env.num_actions) != (header["observation_size"], header["num_actions"]):
+        raise CheckpointError(
+            f"the policy was trained on observations of size {header['observation_size']} and "
+            f"{header['num_actions']} actions ({header.get('view')} view); this environment has "
+            f"{env.observation_size} and {env.num_actions}. Only an abstract-view policy "
+            "transfers, and only to an environment with the same abstract layout", str(path))
+
+
+def run_episodes(env, env_params, params, episodes: int, seed: int = 0, greedy: bool = True,
+                 max_steps: int = 2000):
+    """Play ``episodes`` episodes at once; returns per-episode length, adherence, last ns and
+    the initial states (for the planner)."""
+    def policy_step(carry, key):
+        obs, state, done, length, ns, adheres = carry
+        action_key, step_key = jax.random.split(key)
+        logits, _ = actor_critic(params, obs)
+        action = (jnp.argmax(logits, -1) if greedy
+                  else jax.random.categorical(action_key, logits))
+        new_obs, new_state, _, terminated, truncated, info = jax.vmap(
+            env.step, in_axes=(0, 0, 0, None))(jax.random.split(step_key, episodes), state,
+                                               action, env_params)
+        keep = lambda new, old: jnp.where(  # noqa: E731 - finished episodes stay frozen
+            done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
+        state = jax.tree.map(keep, new_state, state)
+        obs = keep(new_obs, obs)
+        length = length + (~done).astype(jnp.int32)
+        ns = keep(info["ns"], ns)
+        adheres = jnp.where(done, adheres, info["adheres"])
+        done = done | terminated | truncated
+        return (obs, state, done, length, ns, adheres), None
+
+    @jax.jit
+    def play(key):
+        reset_key, run_key = jax.random.split(key)
+        obs, initial = jax.vmap(env.reset, in_axes=(0, None))(
+            jax.random.split(reset_key, episodes), env_params)
+        state = initial
+        num_norms = env.monitor.num_norms
+        carry = (obs, state, jnp.zeros(episodes, bool), jnp.zeros(episodes, jnp.int32),
+                 jnp.zeros((episodes, num_norms), jnp.int8), jnp.zeros(episodes, bool))
+        (obs, _, _, length, ns, adheres), _ = jax.lax.scan(
+            policy_step, carry, jax.random.split(run_key, max_steps))
+        return length, adheres, ns, initial
+
+    return play(jax.random.PRNGKey(seed))
+
+
+def evaluate(env, env_params, params, episodes: int = 100, seed: int = 0, greedy: bool = True,
+             optimum=None, max_steps: int = 2000) -> Evaluation:
+    """``optimum(initial_states) -> int[episodes]`` gives each episode's shortest adherent
+    length (the planner), when available."""
+    length, adheres, ns, initial = run_episodes(env, env_params, params, episodes, seed, greedy,
+                                                max_steps)
+    length, adheres, ns = np.asarray(length), np.asarray(adheres), np.asarray(ns)
+    optimal = ratio = mean_optimal = None
+    if optimum is not None:
+        optimal = np.asarray(optimum(initial), dtype=np.float64)
+        mean_optimal = float(optimal.mean())
+        if adheres.any():
+            ratio = float(np.mean(length[adheres] / optimal[adheres]))
+    return Evaluation(episodes, float(adheres.mean()), float(length.mean()), mean_optimal, ratio,
+                      [float(x) for x in (ns == 2).mean(axis=0)],
+                      [str(n) for n in env.institution.norms])
+
+
+def config_for(config: TrainConfig, **overrides) -> TrainConfig:
+    return replace(config, **{k: v for k, v in overrides.items() if v is not None})

@@ -1,0 +1,97 @@
+"""Metric rows: CSV (one row per seed and logging step) and TensorBoard scalars with
+ML-Agents style tags."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from normrl.train.tensorboard import SummaryWriter
+
+BASE_COLUMNS = ("seed", "update", "env_steps", "episodes", "episode_return", "episode_length",
+                "adherence_rate", "entropy", "policy_loss", "value_loss", "approx_kl",
+                "steps_per_second")
+TAGS = {"episode_return": "Environment/Cumulative Reward",
+        "episode_length": "Environment/Episode Length",
+        "adherence_rate": "Norms/Adherence Rate",
+        "entropy": "Policy/Entropy", "policy_loss": "Losses/Policy Loss",
+        "value_loss": "Losses/Value Loss", "approx_kl": "Policy/Approx KL",
+        "steps_per_second": "Performance/Steps per Second"}
+
+
+def columns(norm_names: list[str]) -> list[str]:
+    extra = []
+    for i in range(len(norm_names)):
+        extra += [f"norm{i}_fulfilled", f"norm{i}_violated"]
+    return list(BASE_COLUMNS) + extra
+
+
+def aggregate(metrics: dict, seed: int) -> dict[str, float]:
+    """One row for one seed from a chunk of updates: episode statistics weighted by the
+    number of episodes each update completed, losses averaged."""
+    episodes = np.asarray(metrics["episodes"][seed], dtype=np.float64)
+    total = episodes.sum()
+    weights = episodes / total if total > 0 else np.full_like(episodes, 1.0 / len(episodes))
+    row = {"episodes": float(total)}
+    for key in ("episode_return", "episode_length", "adherence_rate"):
+        row[key] = float(np.dot(weights, np.asarray(metrics[key][seed])))
+    for key in ("norm_fulfilled", "norm_violated"):
+        row[key] = np.asarray(metrics[key][seed]).T @ weights  # [N]
+    for key in ("entropy", "policy_loss", "value_loss", "approx_kl"):
+        row[key] = float(np.mean(np.asarray(metrics[key][seed])))
+    return row
+
+
+class MetricsWriter:
+    def __init__(self, out: Path, norm_names: list[str], seeds: int, resume_update: int | None):
+        self.norm_names = norm_names
+        self.path = out / "metrics.csv"
+        self.columns = columns(norm_names)
+        if resume_update is not None and self.path.exists():
+            self._truncate(resume_update)
+        else:
+            with open(self.path, "w", newline="") as handle:
+                csv.writer(handle).writerow(self.columns)
+        self.writers = [SummaryWriter(out / "tensorboard" / f"seed_{s}") for s in range(seeds)]
+
+    def _truncate(self, update: int) -> None:
+        """Drop rows logged after the checkpoint a resumed run restarts from."""
+        with open(self.path, newline="") as handle:
+            rows = [r for r in csv.DictReader(handle) if int(r["update"]) <= update]
+        tmp = self.path.with_suffix(".csv.tmp")
+        with open(tmp, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, self.columns)
+            writer.writeheader()
+            writer.writerows(rows)
+        tmp.replace(self.path)
+
+    def write(self, seed: int, update: int, env_steps: int, row: dict, steps_per_second: float):
+        flat = {"seed": seed, "update": update, "env_steps": env_steps,
+                "steps_per_second": round(steps_per_second, 1)}
+        flat.update({k: v for k, v in row.items() if k not in ("norm_fulfilled", "norm_violated")})
+        for i in range(len(self.norm_names)):
+            flat[f"norm{i}_fulfilled"] = float(row["norm_fulfilled"][i])
+            flat[f"norm{i}_violated"] = float(row["norm_violated"][i])
+        with open(self.path, "a", newline="") as handle:
+            csv.DictWriter(handle, self.columns).writerow(
+                {k: _fmt(flat[k]) for k in self.columns})
+        scalars = {tag: flat[key] for key, tag in TAGS.items()}
+        for i, name in enumerate(self.norm_names):
+            scalars[f"Norms/{name}/fulfilled"] = flat[f"norm{i}_fulfilled"]
+            scalars[f"Norms/{name}/violated"] = flat[f"norm{i}_violated"]
+        self.writers[seed].scalars(env_steps, scalars)
+
+    def close(self) -> None:
+        for writer in self.writers:
+            writer.close()
+
+
+def _fmt(value) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+def read_metrics(path: Path) -> list[dict[str, float]]:
+    with open(path, newline="") as handle:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]

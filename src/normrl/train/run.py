@@ -1,0 +1,155 @@
+"""``normrl train``: a PPO run over N seeds with metrics, checkpoints and a summary.
+
+The run advances in chunks of ``log_every`` updates (one compiled call for all seeds); after
+each chunk it writes one metrics row per seed, and every ``checkpoint_every`` updates an
+atomic checkpoint of everything the run needs to continue (parameters, optimiser state,
+environment states, RNG, step count, config). ``--resume`` restarts from it and, since chunk
+boundaries and RNG streams are the same, ends with the same metrics as an uninterrupted run.
+A watchdog aborts with a stack dump if a chunk takes far longer than it should, so a stalled
+XLA thread pool fails loudly instead of hanging.
+"""
+
+from __future__ import annotations
+
+import faulthandler
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from normrl.errors import NormrlError
+from normrl.train.config import TrainConfig
+
+CHECKPOINT = "checkpoint.npz"
+
+
+def make_env(config: TrainConfig):
+    from normrl.envs.registry import make
+
+    goods = list(config.goods) if config.goods else None
+    return make(config.env, institution=config.institution, view=config.view,
+                reward=config.reward, goods=goods, max_steps=config.max_steps)
+
+
+def _write_json(path: Path, data: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+@dataclass
+class TrainResult:
+    summary: dict[str, Any]
+    runners: Any
+    trainer: Any
+
+
+def steps_to_threshold(rows: list[dict], seed: int, threshold: float = 0.9) -> int | None:
+    for row in rows:
+        if row["seed"] == seed and row["adherence_rate"] >= threshold:
+            return int(row["env_steps"])
+    return None
+
+
+def run_training(config: TrainConfig, resume: bool = False, progress: bool | None = None,
+                 stall_timeout: float = 1800.0) -> TrainResult:
+    import jax
+
+    from normrl.train.checkpoint import load_checkpoint, read_header, save_checkpoint
+    from normrl.train.metrics import MetricsWriter, aggregate, read_metrics
+    from normrl.train.ppo import PPO, init_vmapped, train_chunk_vmapped
+
+    out = Path(config.out)
+    checkpoint_path = out / CHECKPOINT
+    if resume:
+        header = read_header(checkpoint_path)
+        config = TrainConfig.from_json(header["config"])
+    elif checkpoint_path.exists():
+        raise NormrlError(f"{out} already holds a run; pass --resume to continue it or choose "
+                          "another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    env, env_params = make_env(config)
+    trainer = PPO(config, env, env_params)
+    keys = jax.vmap(lambda s: jax.random.PRNGKey(s))(np.arange(config.seeds) + config.seed)
+
+    start = time.perf_counter()
+    runners = init_vmapped(trainer, keys)
+    done_updates, previous_wall = 0, 0.0
+    if resume:
+        runners, header = load_checkpoint(checkpoint_path, runners)
+        done_updates, previous_wall = int(header["updates"]), float(header["wall_seconds"])
+    norm_names = [str(n) for n in env.institution.norms]
+    writer = MetricsWriter(out, norm_names, config.seeds, done_updates if resume else None)
+    _write_json(out / "config.json", config.to_json())
+
+    bar = None
+    if progress is not False:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.num_updates * config.batch_size * config.seeds, unit="step",
+                   unit_scale=True, initial=done_updates * config.batch_size * config.seeds,
+                   desc="training", disable=None if progress is None else False)
+    compile_seconds, timed_steps, timed_seconds = None, 0, 0.0
+    try:
+        while done_updates < config.num_updates:
+            until_checkpoint = config.checkpoint_every - done_updates % config.checkpoint_every
+            chunk = min(config.log_every, config.num_updates - done_updates, until_checkpoint)
+            faulthandler.dump_traceback_later(stall_timeout, exit=True)
+            chunk_start = time.perf_counter()
+            runners, metrics = train_chunk_vmapped(trainer, runners, chunk)
+            metrics = jax.device_get(metrics)
+            seconds = time.perf_counter() - chunk_start
+            faulthandler.cancel_dump_traceback_later()
+            steps = chunk * config.batch_size * config.seeds
+            if compile_seconds is None:
+                compile_seconds = seconds  # the first call compiles; kept out of steps/s
+            else:
+                timed_steps, timed_seconds = timed_steps + steps, timed_seconds + seconds
+            done_updates += chunk
+            rate = steps / seconds
+            rows = [aggregate(metrics, s) for s in range(config.seeds)]
+            for seed, row in enumerate(rows):
+                writer.write(seed, done_updates, done_updates * config.batch_size, row, rate)
+            if bar is not None:
+                bar.update(steps)
+                bar.set_postfix(steps_per_s=f"{rate:,.0f}",
+                                adherence=f"{np.mean([r['adherence_rate'] for r in rows]):.2f}")
+            if done_updates % config.checkpoint_every == 0 or done_updates == config.num_updates:
+                wall = previous_wall + time.perf_counter() - start
+                save_checkpoint(checkpoint_path, runners,
+                                {"config": config.to_json(), "updates": done_updates,
+                                 "env_steps": done_updates * config.batch_size,
+                                 "wall_seconds": wall, "norms": norm_names,
+                                 "observation_size": env.observation_size,
+                                 "num_actions": env.num_actions, "view": config.view})
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+        writer.close()
+        if bar is not None:
+            bar.close()
+
+    rows = read_metrics(out / "metrics.csv")
+    last = {s: [r for r in rows if r["seed"] == s][-1] for s in range(config.seeds)}
+    wall = previous_wall + time.perf_counter() - start
+    summary = {
+        "final_adherence": [last[s]["adherence_rate"] for s in range(config.seeds)],
+        "steps_to_90": [steps_to_threshold(rows, s) for s in range(config.seeds)],
+        "final_episode_length": [last[s]["episode_length"] for s in range(config.seeds)],
+        "env_steps_per_second": (timed_steps / timed_seconds) if timed_seconds else None,
+        "compile_seconds": compile_seconds,
+        "wall_seconds": wall,
+        "env_steps_per_seed": done_updates * config.batch_size,
+        "norms": norm_names,
+        "config": config.to_json(),
+    }
+    _write_json(out / "summary.json", summary)
+    return TrainResult(summary, runners, trainer)
+
+
+def main_resume_hint() -> None:  # pragma: no cover - shown by the CLI on Ctrl-C
+    print("interrupted: continue with normrl train --resume --out DIR", file=sys.stderr)
