@@ -37,3 +37,15 @@ def test_chunked_training_equals_one_run():
                                   np.concatenate([first["episode_return"], second["episode_return"]], 1))
     for a, b in zip(jax.tree.leaves(whole.params), jax.tree.leaves(part.params)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_training_program_calls_no_lapack_kernel():
+    """LAPACK kernels (QR of orthogonal init) block inside XLA's CPU thread pool and can
+    deadlock a 2-core machine; the compiled init and update must not contain any."""
+    env = Corridor()
+    trainer = PPO(CONFIG, env, env.default_params())
+    key = jax.random.split(jax.random.PRNGKey(0), 1)
+    runners = init_vmapped(trainer, key)
+    init_text = init_vmapped.lower(trainer, key).as_text()
+    update_text = train_chunk_vmapped.lower(trainer, runners, 1).as_text()
+    assert "lapack" not in init_text.lower() and "lapack" not in update_text.lower()

@@ -10,17 +10,22 @@ import jax.numpy as jnp
 import numpy as np
 
 
-def _orthogonal(key, shape, scale):
-    return jax.nn.initializers.orthogonal(scale)(key, shape, jnp.float32)
+def _scaled_normal(key, shape, scale):
+    # Not orthogonal init: its QR factorisation is a LAPACK kernel that waits on XLA's
+    # intra-op thread pool from inside that pool, which deadlocks when the pool has two
+    # threads (a 2-core machine) and the other one is blocked too. See docs/training.md.
+    return jax.nn.initializers.variance_scaling(scale**2, "fan_in", "truncated_normal")(
+        key, shape, jnp.float32)
 
 
 def init_mlp(key: jax.Array, sizes: Sequence[int], last_scale: float) -> list[dict]:
-    """Layers ``sizes[0] -> ... -> sizes[-1]``, orthogonal init (sqrt 2 hidden, ``last_scale`` out)."""
+    """Layers ``sizes[0] -> ... -> sizes[-1]``; weights with std scale/sqrt(fan_in) (scale sqrt 2
+    for hidden layers, ``last_scale`` for the output), zero biases."""
     keys = jax.random.split(key, len(sizes) - 1)
     layers = []
     for i, (k, fan_in, fan_out) in enumerate(zip(keys, sizes[:-1], sizes[1:])):
         scale = last_scale if i == len(sizes) - 2 else float(np.sqrt(2.0))
-        layers.append({"w": _orthogonal(k, (fan_in, fan_out), scale),
+        layers.append({"w": _scaled_normal(k, (fan_in, fan_out), scale),
                        "b": jnp.zeros((fan_out,), jnp.float32)})
     return layers
 
