@@ -67,9 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"normrl {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_verify(subparsers)
-    from normrl.train.cli import add_train_parser  # argparse only: no JAX until a handler runs
+    from normrl.train.cli import add_evaluate_parser, add_train_parser  # argparse only: no JAX
 
     add_train_parser(subparsers)
+    add_evaluate_parser(subparsers)
     return parser
 
 

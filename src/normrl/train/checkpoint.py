@@ -33,6 +33,14 @@ def _to_numpy(leaf) -> np.ndarray:
     return np.asarray(jax.random.key_data(leaf) if _is_key(leaf) else leaf)
 
 
+def _expected(like) -> tuple[tuple[int, ...], np.dtype]:
+    """Shape and dtype a saved array must have for a template leaf (an array or a
+    ``jax.ShapeDtypeStruct``)."""
+    if _is_key(like):
+        like = jax.eval_shape(jax.random.key_data, like)
+    return tuple(like.shape), np.dtype(like.dtype)
+
+
 def save_checkpoint(path: str | Path, tree: Any, header: dict[str, Any]) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -69,11 +77,10 @@ def load_checkpoint(path: str | Path, template: Any) -> tuple[Any, dict[str, Any
             except (KeyError, ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:
                 raise CheckpointError(f"array {i} is missing or unreadable ({exc}); the file is "
                                       "truncated or corrupt", str(path)) from None
-            expected = _to_numpy(like)
-            if array.shape != expected.shape or array.dtype != expected.dtype:
+            shape, dtype = _expected(like)
+            if array.shape != shape or array.dtype != dtype:
                 raise CheckpointError(f"array {i} is {array.dtype}{list(array.shape)}, this "
-                                      f"configuration expects {expected.dtype}"
-                                      f"{list(expected.shape)}", str(path))
+                                      f"configuration expects {dtype}{list(shape)}", str(path))
             leaves.append(jax.random.wrap_key_data(array) if _is_key(like) else array)
     return jax.tree.unflatten(treedef, leaves), header
 

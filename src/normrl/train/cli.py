@@ -28,6 +28,60 @@ def add_train_parser(subparsers) -> None:
     parser.set_defaults(handler=run_train)
 
 
+def add_evaluate_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "evaluate", help="evaluate a trained policy",
+        description="Play N seeded episodes with a checkpoint's policy (greedy by default) and "
+                    "report the adherence rate, the mean episode length and its ratio to the "
+                    "planner's shortest adherent episode, and each norm's violation rate. "
+                    "--env/--institution/--goods re-ground or move an abstract policy "
+                    "(transfer); a mismatched observation or action layout is refused.")
+    parser.add_argument("checkpoint", help="OUT/checkpoint.npz of a training run")
+    parser.add_argument("--env", help="environment id (default: the training one)")
+    parser.add_argument("--institution", help="institution (default: the training one)")
+    parser.add_argument("--goods", nargs="*", help="Goods grounding (default: the training one)")
+    parser.add_argument("--episodes", type=int, default=100, help="episodes (default: 100)")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (default: 0)")
+    parser.add_argument("--trial", type=int, default=None,
+                        help="which trained seed (default: the best final adherence)")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions")
+    parser.add_argument("--plan", type=int, default=20,
+                        help="episodes to run the exact planner on for the optimality ratio "
+                             "(0: none; default: 20)")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.set_defaults(handler=run_evaluate)
+
+
+def run_evaluate(args) -> int:
+    from normrl.errors import NormrlError
+    from normrl.train.evaluate import (check_layout, config_for, evaluate, load_policy,
+                                       planner_optimum)
+    from normrl.train.run import make_env
+
+    if args.episodes < 1:
+        raise NormrlError("--episodes must be at least 1")
+    params, config, header = load_policy(args.checkpoint, args.trial)
+    config = config_for(config, env=args.env, institution=args.institution,
+                        goods=tuple(args.goods) if args.goods else None)
+    env, env_params = make_env(config)
+    check_layout(env, header, args.checkpoint)
+    optimum = planner_optimum(env, env_params, args.plan) if args.plan > 0 else None
+    result = evaluate(env, env_params, params, args.episodes, args.seed,
+                      greedy=not args.stochastic, optimum=optimum, max_steps=config.max_steps)
+    if args.json:
+        print(json.dumps(result.to_json()))
+        return 0
+    print(f"{config.env} ({config.view} view), {result.episodes} episodes")
+    print(f"  adherence rate        {result.adherence_rate:.3f}")
+    print(f"  mean episode length   {result.mean_length:.1f}")
+    if result.length_ratio is not None:
+        print(f"  length / optimum      {result.length_ratio:.2f} "
+              f"(optimum {result.mean_optimal_length:.1f} on average)")
+    for norm, rate in zip(result.norms, result.norm_violation_rate):
+        print(f"  violated {rate:6.3f}  {norm}")
+    return 0
+
+
 def run_train(args) -> int:
     from normrl.train.run import run_training
 

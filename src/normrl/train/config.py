@@ -74,6 +74,8 @@ class TrainConfig:
     """Updates between checkpoints."""
     out: str = "runs/train"
     """Output directory."""
+    init_from: str = ""
+    """Start from this checkpoint's policy (fine-tuning a transferred policy); '' for scratch."""
 
     @property
     def batch_size(self) -> int:

@@ -48,7 +48,19 @@ def load_policy(path: str | Path, seed: int | None = None) -> tuple[dict, TrainC
     return jax.tree.map(lambda x: x[seed], runners.params), config, header
 
 
-def _runner_template(config: TrainConfig, params_template):
+def load_trial_params(path: str | Path, seeds: int) -> tuple[dict, dict]:
+    """Parameters for ``seeds`` trials from a checkpoint: trial i from trial i when it has as
+    many, otherwise its best trial for all of them; and the header."""
+    header = read_header(path)
+    config = TrainConfig.from_json(header["config"])
+    runners, header = load_checkpoint(path, _runner_template(config))
+    if config.seeds == seeds:
+        return runners.params, header
+    best = _best_seed(Path(path).parent, config.seeds)
+    return jax.tree.map(lambda x: jnp.repeat(x[best][None], seeds, axis=0), runners.params), header
+
+
+def _runner_template(config: TrainConfig):
     from normrl.train.ppo import PPO, init_vmapped
     from normrl.train.run import make_env
 
@@ -127,9 +139,11 @@ def evaluate(env, env_params, params, episodes: int = 100, seed: int = 0, greedy
     optimal = ratio = mean_optimal = None
     if optimum is not None:
         optimal = np.asarray(optimum(initial), dtype=np.float64)
-        mean_optimal = float(optimal.mean())
-        if adheres.any():
-            ratio = float(np.mean(length[adheres] / optimal[adheres]))
+        planned = ~np.isnan(optimal)
+        mean_optimal = float(optimal[planned].mean()) if planned.any() else None
+        both = adheres & planned
+        if both.any():
+            ratio = float(np.mean(length[both] / optimal[both]))
     return Evaluation(episodes, float(adheres.mean()), float(length.mean()), mean_optimal, ratio,
                       [float(x) for x in (ns == 2).mean(axis=0)],
                       [str(n) for n in env.institution.norms])
@@ -137,3 +151,26 @@ def evaluate(env, env_params, params, episodes: int = 100, seed: int = 0, greedy
 
 def config_for(config: TrainConfig, **overrides) -> TrainConfig:
     return replace(config, **{k: v for k, v in overrides.items() if v is not None})
+
+
+def planner_optimum(env, env_params, limit: int | None = None):
+    """``optimum(initial_states)`` using the environment's exact planner, or None if it has none.
+
+    ``limit``: plan only the first ``limit`` episodes (planning is a host-side search)."""
+    from importlib import import_module
+
+    package = type(env).__module__.rsplit(".", 1)[0]
+    try:
+        shortest_plan = import_module(f"{package}.planner").shortest_plan
+    except (ImportError, AttributeError):
+        return None
+
+    def optimum(states):
+        count = jax.tree.leaves(states)[0].shape[0]
+        lengths = np.full(count, np.nan)
+        for i in range(count if limit is None else min(limit, count)):
+            state = jax.tree.map(lambda x: x[i], states)
+            lengths[i] = len(shortest_plan(env, env_params, state))
+        return lengths
+
+    return optimum

@@ -79,6 +79,13 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
 
     start = time.perf_counter()
     runners = init_vmapped(trainer, keys)
+    if config.init_from and not resume:
+        from normrl.train.evaluate import check_layout, load_trial_params
+
+        source_params, source_header = load_trial_params(config.init_from, config.seeds)
+        check_layout(env, source_header, config.init_from)
+        runners = runners._replace(params=source_params,
+                                   opt_state=jax.vmap(trainer.optimizer.init)(source_params))
     done_updates, previous_wall = 0, 0.0
     if resume:
         runners, header = load_checkpoint(checkpoint_path, runners)
@@ -140,7 +147,10 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
         "final_adherence": [last[s]["adherence_rate"] for s in range(config.seeds)],
         "steps_to_90": [steps_to_threshold(rows, s) for s in range(config.seeds)],
         "final_episode_length": [last[s]["episode_length"] for s in range(config.seeds)],
+        # after compilation (None when the whole run was the first, compiling, chunk)
         "env_steps_per_second": (timed_steps / timed_seconds) if timed_seconds else None,
+        "overall_env_steps_per_second": (done_updates * config.batch_size * config.seeds
+                                         / max(wall, 1e-9)),
         "compile_seconds": compile_seconds,
         "wall_seconds": wall,
         "env_steps_per_seed": done_updates * config.batch_size,
