@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from normrl.train.config import TrainConfig, add_dataclass_arguments, config_from_args
 
@@ -25,6 +26,9 @@ def add_train_parser(subparsers) -> None:
     parser.add_argument("--stall-timeout", type=float, default=1800.0,
                         help="abort with a stack dump if one chunk of updates takes longer "
                              "(seconds)")
+    parser.add_argument("--artifacts", action=argparse.BooleanOptionalAction, default=True,
+                        help="at the end, write curve.png and episode.gif (the best trial's "
+                             "policy) into --out (needs normrl[plot])")
     parser.set_defaults(handler=run_train)
 
 
@@ -92,7 +96,47 @@ def run_train(args) -> int:
     result = run_training(config, resume=args.resume, progress=args.progress,
                           stall_timeout=args.stall_timeout)
     summary = result.summary
-    print(json.dumps({k: summary[k] for k in ("final_adherence", "steps_to_90",
-                                              "env_steps_per_second", "wall_seconds")}))
-    print(f"wrote {config.out}/metrics.csv, summary.json, checkpoint.npz, tensorboard/")
+    out = Path(summary["config"]["out"])
+    written = ["metrics.csv", "summary.json", "checkpoint.npz", "tensorboard/"]
+    if args.artifacts:
+        written += write_artifacts(out)
+    print(format_summary(summary))
+    print(f"wrote {out}/: {', '.join(written)}")
     return 0
+
+
+def write_artifacts(out: Path) -> list[str]:
+    """The learning curve and a GIF of the best trial's greedy policy."""
+    from normrl.plots import plot_runs
+    from normrl.train.evaluate import load_policy
+    from normrl.train.metrics import read_metrics
+    from normrl.train.render import record_policy_gif
+    from normrl.train.run import make_env
+
+    params, config, _ = load_policy(out / "checkpoint.npz")
+    label = f"{config.view} view, {config.reward}"
+    plot_runs({label: read_metrics(out / "metrics.csv")}, out / "curve.png",
+              f"{config.env}: {config.institution}")
+    env, env_params = make_env(config)
+    record_policy_gif(env, env_params, params, out / "episode.gif", seed=config.seed,
+                      max_steps=min(config.max_steps, 300))
+    return ["curve.png", "episode.gif"]
+
+
+def format_summary(summary: dict) -> str:
+    def steps(value):
+        return "not reached" if value is None else f"{value:,}"
+
+    lines = [f"trials: {len(summary['final_adherence'])}, "
+             f"{summary['env_steps_per_seed']:,} env steps each, "
+             f"{summary['wall_seconds']:.0f} s wall"]
+    rate = summary.get("env_steps_per_second")
+    if rate:
+        lines.append(f"throughput: {rate:,.0f} env steps/s after compilation "
+                     f"({summary['compile_seconds']:.0f} s to compile)")
+    for i, (final, to90, length) in enumerate(zip(summary["final_adherence"],
+                                                  summary["steps_to_90"],
+                                                  summary["final_episode_length"])):
+        lines.append(f"  trial {i}: final adherence {final:.3f}, 90% adherence at "
+                     f"{steps(to90)} steps, episode length {length:.1f}")
+    return "\n".join(lines)
