@@ -59,7 +59,7 @@ def add_evaluate_parser(subparsers) -> None:
 def run_evaluate(args) -> int:
     from normrl.errors import NormrlError
     from normrl.train.evaluate import (check_layout, config_for, evaluate, load_policy,
-                                       planner_optimum)
+                                       network_policy, planner_optimum)
     from normrl.train.run import make_env
 
     if args.episodes < 1:
@@ -70,8 +70,9 @@ def run_evaluate(args) -> int:
     env, env_params = make_env(config)
     check_layout(env, header, args.checkpoint)
     optimum = planner_optimum(env, env_params, args.plan) if args.plan > 0 else None
-    result = evaluate(env, env_params, params, args.episodes, args.seed,
-                      greedy=not args.stochastic, optimum=optimum, max_steps=config.max_steps)
+    act = network_policy(params, greedy=not args.stochastic)
+    result = evaluate(env, env_params, act, args.episodes, args.seed, optimum=optimum,
+                      max_steps=config.max_steps)
     if args.json:
         print(json.dumps(result.to_json()))
         return 0

@@ -90,16 +90,42 @@ def check_layout(env, header: dict, path: str | Path) -> None:
             "transfers, and only to an environment with the same abstract layout", str(path))
 
 
-def run_episodes(env, env_params, params, episodes: int, seed: int = 0, greedy: bool = True,
-                 max_steps: int = 2000):
-    """Play ``episodes`` episodes at once; returns per-episode length, adherence, last ns and
-    the initial states (for the planner)."""
-    def policy_step(carry, key):
-        obs, state, done, length, ns, adheres = carry
-        action_key, step_key = jax.random.split(key)
+def network_policy(params: dict, greedy: bool = True):
+    """``act(obs[E], key, t) -> action[E]`` of an actor-critic network."""
+    def act(obs, key, t):
         logits, _ = actor_critic(params, obs)
-        action = (jnp.argmax(logits, -1) if greedy
-                  else jax.random.categorical(action_key, logits))
+        return jnp.argmax(logits, -1) if greedy else jax.random.categorical(key, logits)
+    return act
+
+
+def plan_policy(plans: np.ndarray):
+    """``act`` replaying fixed action sequences: ``plans[e, t]`` (padded past each plan's end)."""
+    plans = jnp.asarray(plans, dtype=jnp.int32)
+
+    def act(obs, key, t):
+        return plans[:, jnp.minimum(t, plans.shape[1] - 1)]
+    return act
+
+
+def _reset_keys(seed: int, episodes: int):
+    reset_key, run_key = jax.random.split(jax.random.PRNGKey(seed))
+    return jax.random.split(reset_key, episodes), run_key
+
+
+def initial_states(env, env_params, episodes: int, seed: int = 0):
+    """The states the evaluation episodes of this seed start from."""
+    keys, _ = _reset_keys(seed, episodes)
+    return jax.vmap(env.reset, in_axes=(0, None))(keys, env_params)[1]
+
+
+def run_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps: int = 2000):
+    """Play ``episodes`` episodes at once with ``act``; returns per-episode length, adherence,
+    final norm states, and the initial states (for the planner)."""
+    def policy_step(carry, inputs):
+        obs, state, done, length, ns, adheres = carry
+        key, t = inputs
+        action_key, step_key = jax.random.split(key)
+        action = act(obs, action_key, t)
         new_obs, new_state, _, terminated, truncated, info = jax.vmap(
             env.step, in_axes=(0, 0, 0, None))(jax.random.split(step_key, episodes), state,
                                                action, env_params)
@@ -114,29 +140,29 @@ def run_episodes(env, env_params, params, episodes: int, seed: int = 0, greedy: 
         return (obs, state, done, length, ns, adheres), None
 
     @jax.jit
-    def play(key):
-        reset_key, run_key = jax.random.split(key)
-        obs, initial = jax.vmap(env.reset, in_axes=(0, None))(
-            jax.random.split(reset_key, episodes), env_params)
-        state = initial
-        num_norms = env.monitor.num_norms
-        carry = (obs, state, jnp.zeros(episodes, bool), jnp.zeros(episodes, jnp.int32),
-                 jnp.zeros((episodes, num_norms), jnp.int8), jnp.zeros(episodes, bool))
-        (obs, _, _, length, ns, adheres), _ = jax.lax.scan(
-            policy_step, carry, jax.random.split(run_key, max_steps))
+    def play():
+        reset_keys, run_key = _reset_keys(seed, episodes)
+        obs, initial = jax.vmap(env.reset, in_axes=(0, None))(reset_keys, env_params)
+        carry = (obs, initial, jnp.zeros(episodes, bool), jnp.zeros(episodes, jnp.int32),
+                 jnp.zeros((episodes, env.monitor.num_norms), jnp.int8),
+                 jnp.zeros(episodes, bool))
+        inputs = (jax.random.split(run_key, max_steps), jnp.arange(max_steps))
+        (_, _, _, length, ns, adheres), _ = jax.lax.scan(policy_step, carry, inputs)
         return length, adheres, ns, initial
 
-    return play(jax.random.PRNGKey(seed))
+    return play()
 
 
-def evaluate(env, env_params, params, episodes: int = 100, seed: int = 0, greedy: bool = True,
+def evaluate(env, env_params, act, episodes: int = 100, seed: int = 0, greedy: bool = True,
              optimum=None, max_steps: int = 2000) -> Evaluation:
-    """``optimum(initial_states) -> int[episodes]`` gives each episode's shortest adherent
-    length (the planner), when available."""
-    length, adheres, ns, initial = run_episodes(env, env_params, params, episodes, seed, greedy,
-                                                max_steps)
+    """``act``: a policy function (:func:`network_policy`, :func:`plan_policy`) or network
+    parameters (then ``greedy`` picks argmax or sampling); ``optimum(initial_states) ->
+    float[episodes]`` gives each episode's shortest adherent length (NaN where not planned)."""
+    if not callable(act):
+        act = network_policy(act, greedy)
+    length, adheres, ns, initial = run_episodes(env, env_params, act, episodes, seed, max_steps)
     length, adheres, ns = np.asarray(length), np.asarray(adheres), np.asarray(ns)
-    optimal = ratio = mean_optimal = None
+    ratio = mean_optimal = None
     if optimum is not None:
         optimal = np.asarray(optimum(initial), dtype=np.float64)
         planned = ~np.isnan(optimal)

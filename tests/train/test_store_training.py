@@ -1,0 +1,81 @@
+"""Training on the real store: it learns, it resumes exactly, evaluation measures optimality."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from normrl.train import ppo
+from normrl.train.config import TrainConfig, with_preset
+from normrl.train.evaluate import evaluate, initial_states, plan_policy, planner_optimum
+from normrl.train.metrics import read_metrics
+from normrl.envs.store.planner import shortest_plan
+from normrl.train.run import make_env, run_training
+
+EXPLICIT = {"env", "view", "reward", "total_steps", "seeds", "out", "log_every",
+            "checkpoint_every"}
+
+
+def config(tmp_path, name, **changes) -> TrainConfig:
+    base = TrainConfig(env="Store3-v0", view="abstract", reward="restart_after_violation",
+                       out=str(tmp_path / name), **changes)
+    return with_preset(base, EXPLICIT | set(changes)).validate()
+
+
+@pytest.mark.slow
+def test_small_run_learns_the_store(tmp_path):
+    cfg = config(tmp_path, "learn", total_steps=350_000, seeds=1, log_every=5)
+    summary = run_training(cfg, progress=False).summary
+    rows = read_metrics(tmp_path / "learn" / "metrics.csv")
+    assert rows[0]["adherence_rate"] < 0.15  # the untrained policy rarely adheres
+    assert summary["final_adherence"][0] > 0.5
+
+
+def test_resume_ends_with_the_same_metrics(tmp_path, monkeypatch):
+    small = dict(total_steps=6 * 128 * 64, seeds=2, log_every=1, checkpoint_every=2)
+    whole = run_training(config(tmp_path, "whole", **small), progress=False)
+
+    calls, real_chunk = {"n": 0}, ppo.train_chunk_vmapped
+
+    def dying_chunk(*args):
+        calls["n"] += 1
+        if calls["n"] == 4:  # killed after the checkpoint at update 2, before update 4's
+            raise KeyboardInterrupt
+        return real_chunk(*args)
+
+    monkeypatch.setattr(ppo, "train_chunk_vmapped", dying_chunk)
+    interrupted = config(tmp_path, "resumed", **small)
+    with pytest.raises(KeyboardInterrupt):
+        run_training(interrupted, progress=False)
+    monkeypatch.undo()
+    run_training(dataclasses.replace(interrupted), resume=True, progress=False)
+
+    skip = {"steps_per_second"}
+    a = read_metrics(tmp_path / "whole" / "metrics.csv")
+    b = read_metrics(tmp_path / "resumed" / "metrics.csv")
+    assert [r["update"] for r in a] == [r["update"] for r in b]
+    for x, y in zip(a, b):
+        assert {k: v for k, v in x.items() if k not in skip} == \
+               {k: v for k, v in y.items() if k not in skip}
+    assert whole.summary["env_steps_per_seed"] == 6 * 128 * 64
+
+
+def test_evaluating_the_planner_gives_optimality_one():
+    cfg = TrainConfig(env="Store3-v0", view="abstract", institution="store-basic")
+    env, env_params = make_env(cfg)
+    episodes = 4
+    states = initial_states(env, env_params, episodes, seed=3)
+    optimum = planner_optimum(env, env_params)
+    lengths = optimum(states).astype(int)
+    plans = np.zeros((episodes, lengths.max()), dtype=np.int32)
+    for i in range(episodes):
+        actions = shortest_plan(env, env_params, jax.tree.map(lambda x: x[i], states)).actions
+        plans[i, : len(actions)] = actions
+    result = evaluate(env, env_params, plan_policy(plans), episodes, seed=3, optimum=optimum,
+                      max_steps=int(lengths.max()) + 2)
+    assert result.adherence_rate == 1.0
+    assert result.length_ratio == pytest.approx(1.0)
+    assert result.norm_violation_rate == [0.0] * len(result.norms)
