@@ -11,7 +11,7 @@ def _commands(root):
 
 def test_readme_opens_with_setup_and_test_commands(root):
     setup, tests = _commands(root)[:2]
-    assert "pip install" in setup and "normrl verify" in setup
+    assert "pip install" in setup and "normrl train" in setup
     assert tests.endswith("python -m pytest -q")
 
 

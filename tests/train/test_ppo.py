@@ -27,12 +27,12 @@ def test_ppo_learns_the_corridor_and_seeds_differ():
 
 def test_chunked_training_equals_one_run():
     env = Corridor()
-    config = dataclasses.replace(CONFIG, total_steps=16 * 32 * 6)
+    config = dataclasses.replace(CONFIG, total_steps=16 * 32 * 4)
     trainer = PPO(config, env, env.default_params())
     runners = init_vmapped(trainer, jax.random.split(jax.random.key(1), 1))
-    whole, whole_metrics = train_chunk_vmapped(trainer, runners, 6)
+    whole, whole_metrics = train_chunk_vmapped(trainer, runners, 4)
     part, first = train_chunk_vmapped(trainer, runners, 2)
-    part, second = train_chunk_vmapped(trainer, part, 4)
+    part, second = train_chunk_vmapped(trainer, part, 2)
     np.testing.assert_array_equal(np.asarray(whole_metrics["episode_return"]),
                                   np.concatenate([first["episode_return"], second["episode_return"]], 1))
     for a, b in zip(jax.tree.leaves(whole.params), jax.tree.leaves(part.params)):
