@@ -36,13 +36,14 @@ def test_seeding_is_reproducible():
 
 def test_vector_env_steps_a_batch():
     register_envs()
-    vec = gymnasium.make_vec("normrl/Store3-v0", num_envs=4, vectorization_mode="vector_entry_point",
-                             max_steps=3)
+    # the shapes of test_store's batch test, so the compiled batch step is shared
+    vec = gymnasium.make_vec("normrl/Store3-v0", num_envs=8, vectorization_mode="vector_entry_point",
+                             max_steps=3, reset_ratio=4)
     assert isinstance(vec.unwrapped, GymnasiumVectorEnv)
     obs, info = vec.reset(seed=0)
-    assert obs.shape == (4, vec.unwrapped.env.observation_size) and info["ns"].shape == (4, 3)
+    assert obs.shape == (8, vec.unwrapped.env.observation_size) and info["ns"].shape == (8, 3)
     for _ in range(3):
-        obs, _reward, _terminated, truncated, info = vec.step(np.full(4, 4))
+        obs, _reward, _terminated, truncated, info = vec.step(np.full(8, 4))
     assert truncated.all() and info["final_obs"].shape == obs.shape
     assert vec.observation_space.contains(obs.astype(np.float32))
 

@@ -38,7 +38,8 @@ def rollout_fn(name="Store-v0"):
 
         def body(state, action):
             _, nxt, _, _, _, info = env.step(key, state, action, params)
-            return nxt, (nxt, info)
+            codes = env.codes(nxt.item_cell)
+            return nxt, (nxt, info, codes, env.cast_rays(codes, nxt.pos, nxt.heading)[0])
 
         return jax.lax.scan(body, state, actions)[1]
 
@@ -83,7 +84,8 @@ def _ray_reference(codes: np.ndarray, env, pos, heading):
        actions=st.lists(st.integers(0, 7), min_size=STEPS, max_size=STEPS))
 def test_world_invariants(seed, actions):
     env, _params, _, _ = setup()
-    states, info = jax.device_get(rollout_fn()(jax.random.key(seed), jnp.asarray(actions)))
+    states, info, codes, hits = jax.device_get(
+        rollout_fn()(jax.random.key(seed), jnp.asarray(actions, jnp.int32)))
     base = np.asarray(env._base)
     shelves = {tuple(c) for c in env.layout.shelves}
     for t in range(STEPS):
@@ -98,10 +100,9 @@ def test_world_invariants(seed, actions):
         if held >= 0:
             assert (cells[held] == -1).all()
         # rays never see through walls: the jitted cast equals a plain walk that stops there
-        codes = np.asarray(env.codes(jnp.asarray(cells)))
-        hit, _ = env.cast_rays(jnp.asarray(codes), jnp.asarray(pos), jnp.asarray(states.heading[t]))
-        np.testing.assert_array_equal(np.asarray(hit),
-                                      _ray_reference(codes, env, pos, int(states.heading[t])))
+        assert all(codes[t][cell] >= 2 for cell in on_shelf)  # items are seen where they are
+        np.testing.assert_array_equal(hits[t], _ray_reference(codes[t], env, pos,
+                                                              int(states.heading[t])))
 
 
 def _place(state, pos, heading):
@@ -234,3 +235,20 @@ def test_restart_after_violation_ends_at_the_first_violation():
     assert float(reward) == pytest.approx(-1e-4)
     adherence = make("Store3-v0")[1]  # the paper's Algorithm 1 goes on after a violation
     assert not bool(step(KEY, state, TRANSFER, adherence)[3])
+
+
+def test_batch_step_autoreset_resets_only_ended_episodes():
+    ratio = 4  # (ratio 1 is the same code with one fresh episode per environment)
+    env, params = make("Store3-v0", max_steps=2)
+    keys = jax.random.split(KEY, 8)
+    _, state = env.jit_batch_reset(keys, params)
+    # half the batch starts one step later, so only it is still running at step 2
+    _, state, *_ = env.jit_batch_step(KEY, state, jnp.full(8, 4, jnp.int32), params, reset_ratio=ratio)
+    state = state.replace(t=state.t.at[4:].set(0))
+    obs, state, _, _, truncated, info = env.jit_batch_step(KEY, state, jnp.full(8, 4, jnp.int32), params,
+                                                           reset_ratio=ratio)
+    assert np.asarray(truncated).tolist() == [True] * 4 + [False] * 4
+    assert np.asarray(state.t).tolist() == [0] * 4 + [1] * 4
+    starts = {tuple(map(int, p)) + (int(h),) for p, h in zip(state.pos[:4], state.heading[:4])}
+    assert len(starts) <= 2  # 8 / 4 = 2 fresh episodes shared by the 4 that ended
+    assert info["final_obs"].shape == obs.shape

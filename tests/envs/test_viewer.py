@@ -39,3 +39,11 @@ def test_render_command_writes_a_planner_gif(tmp_path, capsys):
     assert args.handler(args) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["adhered"] and Image.open(out).n_frames == summary["frames"] > 1
+
+
+def test_play_accepts_a_policy_function():
+    from normrl.envs.recording import play
+
+    env, params = make("Store3-v0", max_steps=5)
+    frames, total, adhered = play(env, params, jax.random.key(0), lambda obs: 4, max_steps=10)
+    assert len(frames) == 6 and not adhered and total == pytest.approx(-5e-4)

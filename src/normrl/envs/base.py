@@ -25,6 +25,7 @@ never recompiles; a fixed grounding is G = 1.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cached_property, partial
 from typing import Any, Generic, TypeVar
 
 import jax
@@ -86,6 +87,26 @@ class Environment(Generic[State, Params]):
     def action_names(self) -> tuple[str, ...]:
         raise NotImplementedError
 
+    @cached_property
+    def jit_reset(self):
+        """``jax.jit(self.reset)``, compiled once per environment object."""
+        return jax.jit(self.reset)
+
+    @cached_property
+    def jit_step(self):
+        """``jax.jit(self.step)``, compiled once per environment object."""
+        return jax.jit(self.step)
+
+    @cached_property
+    def jit_batch_reset(self):
+        """``reset`` vmapped over a batch of keys (shared params), jitted once."""
+        return jax.jit(jax.vmap(self.reset, (0, None)))
+
+    @cached_property
+    def jit_batch_step(self):
+        """:func:`batch_step_autoreset` on this environment, jitted once per ``reset_ratio``."""
+        return jax.jit(partial(batch_step_autoreset, self), static_argnames="reset_ratio")
+
     def step_autoreset(self, key: jax.Array, state: State, action: jax.Array, params: Params):
         """``step``, then a fresh episode where this one ended (select, no Python branch)."""
         step_key, reset_key = jax.random.split(key)
@@ -96,3 +117,37 @@ class Environment(Generic[State, Params]):
         info = dict(info, final_obs=obs)
         obs = jnp.where(done, new_obs, obs)
         return obs, state, reward, terminated, truncated, info
+
+
+def batch_step_autoreset(env: Environment, key: jax.Array, states, actions: jax.Array,
+                         params, reset_ratio: int = 1):
+    """``vmap(step)`` over a batch (leading axis n, shared params), then fresh episodes for
+    the ones that ended, as :meth:`Environment.step_autoreset` does, but cheaper:
+
+    * no reset is computed at all in a step where no episode ended (``lax.cond``);
+    * with ``reset_ratio`` r > 1 only ``ceil(n / r)`` fresh episodes are drawn per step and
+      shared out among the ended ones ("optimistic resets"): when more than n / r episodes
+      end in the same step, some start from the same initial state. r = 1 is exact.
+
+    A reset costs several steps (it draws the item placement, the start and the grounding),
+    so with many short episodes r = 8 or 16 speeds training up a lot.
+    """
+    n = actions.shape[0]
+    step_key, reset_key = jax.random.split(key)
+    obs, states, reward, terminated, truncated, info = jax.vmap(
+        env.step, (0, 0, 0, None))(jax.random.split(step_key, n), states, actions, params)
+    done = terminated | truncated
+    slots = -(-n // max(1, reset_ratio))
+
+    def fresh(args):
+        obs, states = args
+        new_obs, new_states = jax.vmap(env.reset, (0, None))(jax.random.split(reset_key, slots),
+                                                               params)
+        slot = (jnp.cumsum(done) - 1) % slots
+        pick = lambda new, old: jnp.where(
+            done.reshape((n,) + (1,) * (old.ndim - 1)), new[slot], old)
+        return pick(new_obs, obs), jax.tree_util.tree_map(pick, new_states, states)
+
+    info = dict(info, final_obs=obs)
+    obs, states = jax.lax.cond(jnp.any(done), fresh, lambda args: args, (obs, states))
+    return obs, states, reward, terminated, truncated, info

@@ -18,15 +18,17 @@ import numpy as np
 
 LAYOUTS = {
     3: (
-        "####D####",
-        "#.......#",
-        "#.SS.SS.#",
-        "#.......#",
-        "#...R...#",
-        "#.......#",
-        "#.SS.SS.#",
-        "#.......#",
-        "#########",
+        "#####D#####",
+        "#.........#",
+        "#.SSS.SSS.#",
+        "#.........#",
+        "#.........#",
+        "#....R....#",
+        "#.........#",
+        "#.........#",
+        "#.SSS.SSS.#",
+        "#.........#",
+        "###########",
     ),
     13: (
         "#######D#######",
@@ -85,11 +87,24 @@ def sample_placement(key: jax.Array, layout: Layout, num_items: int):
     if num_items > len(layout.shelves):
         raise ValueError(f"{num_items} items but only {len(layout.shelves)} shelf cells")
     k_items, k_pos, k_heading = jax.random.split(key, 3)
-    order = jax.random.permutation(k_items, len(layout.shelves))[:num_items]
+    order = random_injection(k_items, num_items, len(layout.shelves))
     item_cell = jnp.asarray(layout.shelves)[order]
     pos = jnp.asarray(layout.free)[jax.random.randint(k_pos, (), 0, len(layout.free))]
     heading = jax.random.randint(k_heading, (), 0, 8)
     return item_cell, pos, heading
+
+
+def random_injection(key: jax.Array, k: int, n: int) -> jax.Array:
+    """int32[k]: k distinct indices of range(n), uniformly at random.
+
+    Ranks of n random words by pairwise comparison (O(n²) but branch-free): XLA's sort, which
+    ``jax.random.permutation`` uses, made resets ten times slower than steps on CPU.
+    """
+    u = jax.random.bits(key, (n,), jnp.uint32)
+    index = jnp.arange(n)
+    below = (u[None, :] < u[:, None]) | ((u[None, :] == u[:, None]) & (index[None, :] < index[:, None]))
+    rank = jnp.sum(below, axis=1)
+    return jnp.argmax(rank[None, :] == jnp.arange(k)[:, None], axis=1).astype(jnp.int32)
 
 
 def ray_table(max_length: float, rays: int = 7, spread_degrees: float = 90.0):

@@ -1,0 +1,1 @@
+"""Adapters from normrl's functional JAX environments to other RL interfaces."""

@@ -1,0 +1,279 @@
+"""Store (Robby): the paper's shop as a JAX lattice world.
+
+Environment card
+----------------
+* Agents: ``robby`` (one agent; the Buyer in the Store institutions).
+* World: a grid with border walls, a door in the top wall (ExitPlace), rows of shelves, a
+  cash register in the middle (PayPlace) and items on shelf cells, one per item type. Sizes:
+  ``num_items=3`` (11×11, the paper's Experiment 1: battery, drill, ax) and ``num_items=13``
+  (15×13, Experiments 2-5: battery, drill, ax, screwdriver, hammer, wrench, pliers, tape, glue,
+  nails, ladder, rope, flashlight). Each episode draws the shelf cell of every item and
+  Robby's free start cell and heading from its key.
+* Heading: 8 directions (45°); every action moves one cell or turns 45°, so the shortest
+  adherent episode is exact (:mod:`.planner`).
+* Behaviors (all atomic, one step) and their preconditions; a behavior whose precondition
+  fails is not active (``active`` stays false, nothing changes):
+
+  ============  ===================================================================
+  forward       the cell ahead is floor (diagonal moves only need the target cell free)
+  backward      the cell behind is floor
+  left, right   always (turn 45°)
+  wait          always
+  pick          an item stands on the cell in front and Robby's hands are empty
+  transfer      a payment receiver in range: Chebyshev distance to the register
+                <= ``transfer_range`` (2), wider than ``at`` (1)
+  open_door     the door is the cell in front (opens it; the episode goes on)
+  ============  ===================================================================
+* State variables (semantics.md §2), read after the step: ``active[1, 8]``; ``used[1, 8, O]``
+  (pick uses the picked item; transfer uses the register when Robby is at it); ``at[1, O]``
+  (Chebyshev distance 1 to an object on the floor plan: next to the register, in front of
+  the door, beside an item's shelf cell); ``near[1, O]`` (distance <= ``near_radius``, 2);
+  ``has[1, O]`` (the held item).
+* Observation (:mod:`normrl.envs.views`): 7 rays at -90, -60, ..., +90 degrees around the
+  heading, up to 12 cells long, each reporting tags | missed | distance, then heading,
+  motion, executed, near and has. Standard size ``7 (O + 3) + 4 + 8 + 2 O``: 78 with 3 items,
+  168 with 13. Abstract size ``7 (M + 4) + 4 + K + 2 (M + 1)``: 54 for StoreBasic (3 norms),
+  64 for Store (5 norms), whatever the number of items.
+* Actions: standard = the 8 behaviors; abstract = forward, backward, left, right, wait, then
+  one per act (GetGoods, Pay[, Exit]).
+* Episodes end on adherence (terminated), on the first violation under
+  ``restart_after_violation`` (terminated) or after ``max_steps`` = 2000 (truncated); the
+  reward is ``normrl.rewards`` (the chosen family, -1e-4 per step included).
+* Norms it is meant for: ``institutions/store-basic.yaml`` (Experiments 1-3) and
+  ``institutions/store.yaml`` (Experiment 4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from normrl.domain import Domain
+from normrl.envs import views
+from normrl.envs.base import Environment, norm_info, sample_grounding, stack_groundings
+from normrl.envs.lattice import cast_rays, chebyshev
+from normrl.envs.store.generator import (
+    FREE,
+    LAYOUTS,
+    Layout,
+    ray_table,
+    sample_placement,
+)
+from normrl.envs.store.types import (
+    AGENT,
+    BACKWARD,
+    BEHAVIORS,
+    DIRECTIONS,
+    FIXED_OBJECTS,
+    FORWARD,
+    ITEMS_13,
+    LEFT,
+    MOVEMENT,
+    OPEN_DOOR,
+    PICK,
+    RIGHT,
+    TRANSFER,
+    StoreParams,
+    StoreState,
+)
+from normrl.grounding import Grounding
+from normrl.institution.model import Institution
+from normrl.rewards import RewardParams, norm_reward, reward_init
+from normrl.semantics.monitor import Monitor
+
+RAYS, RAY_LENGTH = 7, 12.0
+DEFAULT_GROUNDING = {"roles": {"Buyer": [AGENT]},
+                     "acts": {"GetGoods": ["pick"], "Pay": ["transfer"], "Exit": ["open_door"]},
+                     "arts": {"Goods": ["battery"], "PayPlace": ["register"],
+                              "ExitPlace": ["door"]}}
+
+
+def store_domain(num_items: int) -> Domain:
+    items = ITEMS_13[:num_items]
+    return Domain(f"store-{num_items}", (AGENT,), BEHAVIORS, items + FIXED_OBJECTS,
+                  {AGENT: frozenset(BEHAVIORS)},
+                  {"has": ("agent", "object"), "near": ("agent", "object")})
+
+
+def default_grounding(institution: Institution, defaults=DEFAULT_GROUNDING) -> Grounding:
+    """The paper's grounding (Goods = battery), restricted to the institution's names."""
+    names = {"roles": institution.roles, "acts": institution.acts, "arts": institution.arts}
+    return Grounding.from_dict({part: {k: v for k, v in entries.items() if k in names[part]}
+                                for part, entries in defaults.items()})
+
+
+class StoreEnv(Environment[StoreState, StoreParams]):
+    """The store world for one institution, size and view (these fix the array shapes)."""
+
+    def __init__(self, institution: Institution, num_items: int = 13,
+                 view: views.View = "standard"):
+        if num_items not in LAYOUTS:
+            raise ValueError(f"num_items must be one of {sorted(LAYOUTS)}, not {num_items}")
+        self.name = f"Store{num_items}"
+        self.institution, self.num_items, self.view = institution, num_items, views.check_view(view)
+        self.domain = store_domain(num_items)
+        self.monitor = Monitor(institution)
+        self.layout = Layout.parse(LAYOUTS[num_items])
+        objects = self.domain.objects
+        self.register_obj, self.door_obj = objects.index("register"), objects.index("door")
+        self._base = jnp.asarray(self.layout.base_codes({"R": self.register_obj,
+                                                         "D": self.door_obj}))
+        self._fixed_cells = jnp.asarray([self.layout.fixed["R"], self.layout.fixed["D"]],
+                                        dtype=jnp.int32)
+        self._is_item = jnp.asarray([o in ITEMS_13 for o in objects])
+        self._can = jnp.asarray(self.domain.can_matrix()[0])
+        self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
+        self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
+        self._ray_hits = jax.jit(lambda cells, pos, heading: self.cast_rays(
+            self.codes(cells), pos, heading))
+
+    # -- sizes and names ------------------------------------------------------------------
+    @property
+    def num_arts(self) -> int:
+        return len(self.institution.arts)
+
+    @property
+    def observation_size(self) -> int:
+        return views.observation_size(self.view, rays=RAYS, num_objects=len(self.domain.objects),
+                                      num_behaviors=len(BEHAVIORS), num_arts=self.num_arts,
+                                      num_acts=len(self.institution.acts))
+
+    @property
+    def num_actions(self) -> int:
+        return views.num_actions(self.view, len(BEHAVIORS), MOVEMENT, len(self.institution.acts))
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return views.action_names(self.view, BEHAVIORS, MOVEMENT, self.institution.acts)
+
+    # -- params ---------------------------------------------------------------------------
+    def default_grounding(self) -> Grounding:
+        """The paper's grounding of this domain, restricted to the institution's names."""
+        return default_grounding(self.institution)
+
+    def default_params(self) -> StoreParams:
+        return self.make_params()
+
+    def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
+                    weights: Sequence[float] | None = None, reward_family: str = "adherence",
+                    max_steps: int = 2000, transfer_range: int = 2,
+                    near_radius: int = 2) -> StoreParams:
+        """Params for a fixed grounding or a sampler over several (drawn with ``weights``)."""
+        if groundings is None:
+            groundings = default_grounding(self.institution)
+        if isinstance(groundings, Grounding):
+            groundings = [groundings]
+        masks = stack_groundings([g.masks(self.institution, self.domain) for g in groundings])
+        w = np.ones(len(groundings)) if weights is None else np.asarray(weights, dtype=float)
+        return StoreParams(
+            groundings=masks, grounding_logits=jnp.asarray(np.log(w / w.sum()), jnp.float32),
+            reward=RewardParams.for_family(reward_family, self.monitor.num_norms),
+            max_steps=jnp.int32(max_steps), transfer_range=jnp.int32(transfer_range),
+            near_radius=jnp.int32(near_radius))
+
+    # -- planning and pictures -------------------------------------------------------------
+    def plan(self, params: StoreParams, state: StoreState):
+        """The exact shortest adherent action sequence from ``state`` (:mod:`.planner`)."""
+        from normrl.envs.store.planner import shortest_plan
+        return shortest_plan(self, params, state)
+
+    def render(self, state: StoreState, extra: tuple[str, ...] = ()) -> np.ndarray:
+        """uint8[H, W, 3] picture of an unbatched state (:mod:`.viewer`)."""
+        from normrl.envs.store.viewer import render
+        return render(self, state, extra)
+
+    # -- dynamics -------------------------------------------------------------------------
+    def codes(self, item_cell: jax.Array) -> jax.Array:
+        """int8[H, W] of the current world: FREE, OBSTACLE or 2 + object (items included)."""
+        codes = 2 + jnp.arange(self.num_items, dtype=jnp.int8)
+        return self._base.at[item_cell[:, 0], item_cell[:, 1]].set(codes, mode="drop")
+
+    def cast_rays(self, codes: jax.Array, pos: jax.Array, heading: jax.Array):
+        """``(hit_code int32[R], hit_dist float32[R])``: the first non-floor cell of each ray."""
+        return cast_rays(self._rays, RAY_LENGTH, codes, pos, heading)
+
+    def ray_hits(self, state: StoreState):
+        """:meth:`cast_rays` of a state, jitted (the viewer draws the rays with it)."""
+        return self._ray_hits(state.item_cell, state.pos, state.heading)
+
+    def object_cells(self, state_item_cell: jax.Array) -> jax.Array:
+        return jnp.concatenate([state_item_cell, self._fixed_cells])
+
+    def relations(self, pos: jax.Array, item_cell: jax.Array, held: jax.Array,
+                  near_radius: jax.Array):
+        """``(at, near, has)`` bool[O] for Robby at ``pos``."""
+        cells = self.object_cells(item_cell)
+        present = cells[:, 0] >= 0
+        distance = chebyshev(cells, pos)
+        has = jnp.zeros(len(self.domain.objects), bool).at[held].set(held >= 0, mode="drop")
+        return present & (distance <= 1), present & (distance <= near_radius), has
+
+    def observe(self, state: StoreState, params: StoreParams) -> jax.Array:
+        hit_code, hit_dist = self.cast_rays(self.codes(state.item_cell), state.pos, state.heading)
+        _, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
+        table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
+        return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,
+                                 heading=state.heading, motion=state.motion,
+                                 executed=state.executed, near=near, has=has, masks=state.masks,
+                                 is_item=self._is_item, num_arts=self.num_arts)
+
+    def reset(self, key: jax.Array, params: StoreParams) -> tuple[jax.Array, StoreState]:
+        k_grounding, k_place = jax.random.split(key)
+        masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
+        item_cell, pos, heading = sample_placement(k_place, self.layout, self.num_items)
+        monitor = self.monitor.init(masks)
+        state = StoreState(
+            pos=pos, heading=heading, item_cell=item_cell, held=jnp.int32(-1),
+            door_open=jnp.bool_(False), motion=jnp.zeros(2, jnp.int32),
+            executed=jnp.zeros(len(BEHAVIORS), bool), last=jnp.int32(-1), t=jnp.int32(0),
+            masks=masks, monitor=monitor, carry=reward_init(monitor.ns), ns=monitor.ns)
+        return self.observe(state, params), state
+
+    def step(self, key: jax.Array, state: StoreState, action: jax.Array, params: StoreParams):
+        del key  # the store is deterministic given its state
+        behavior = views.action_behaviors(self.view, state.masks, self._can, MOVEMENT)[action]
+        direction = self._dirs[state.heading]
+        front, back = state.pos + direction, state.pos - direction
+        free = lambda cell: self._base[cell[0], cell[1]] == FREE
+        item_in_front = jnp.all(state.item_cell == front, axis=1)
+        register = self._fixed_cells[0]
+        possible = jnp.stack([
+            free(front), free(back), True, True, True,
+            jnp.any(item_in_front) & (state.held < 0),
+            chebyshev(state.pos, register) <= params.transfer_range,
+            jnp.all(front == self._fixed_cells[1])])
+        done_b = (behavior >= 0) & possible[jnp.maximum(behavior, 0)]
+        active = jnp.zeros(len(BEHAVIORS), bool).at[behavior].set(done_b, mode="drop")
+
+        pos = jnp.where(active[FORWARD], front, jnp.where(active[BACKWARD], back, state.pos))
+        heading = (state.heading + active[RIGHT].astype(jnp.int32)
+                   - active[LEFT].astype(jnp.int32)) % 8
+        picked = jnp.argmax(item_in_front)
+        taken = active[PICK] & (jnp.arange(self.num_items) == picked)
+        item_cell = jnp.where(taken[:, None], -1, state.item_cell)
+        held = jnp.where(active[PICK], picked, state.held).astype(jnp.int32)
+
+        at, near, has = self.relations(pos, item_cell, held, params.near_radius)
+        num_objects = len(self.domain.objects)
+        used = jnp.zeros((len(BEHAVIORS), num_objects), bool)
+        used = used.at[PICK, picked].set(active[PICK])
+        used = used.at[TRANSFER, self.register_obj].set(active[TRANSFER] & at[self.register_obj])
+        frame = {"active": active[None], "used": used[None], "at": at[None],
+                 "has": has[None], "near": near[None]}
+        monitor, ns, final = self.monitor.step(state.monitor, frame)
+        carry, reward, terminated = norm_reward(
+            params.reward, state.carry, state.ns, ns, self.monitor.norm_agents(state.masks),
+            jnp.any(state.masks.role, axis=0))
+        t = state.t + 1
+        truncated = (t >= params.max_steps) & ~terminated
+        state = StoreState(
+            pos=pos, heading=heading, item_cell=item_cell, held=held,
+            door_open=state.door_open | active[OPEN_DOOR], motion=pos - state.pos,
+            executed=state.executed | active, last=jnp.where(done_b, behavior, -1), t=t,
+            masks=state.masks, monitor=monitor, carry=carry, ns=ns)
+        info = norm_info(ns, final)
+        info["frame"] = frame
+        return self.observe(state, params), state, reward[0], terminated, truncated, info
