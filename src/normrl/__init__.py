@@ -31,6 +31,8 @@ _LAZY = {
     "Timeline": ("normrl.semantics.timeline", "Timeline"),
     "verify": ("normrl.verify", "verify"),
     "rewards": ("normrl.rewards", None),
+    "make": ("normrl.envs.registry", "make"),
+    "envs": ("normrl.envs", None),
 }
 
 
@@ -49,5 +51,17 @@ __all__ = [
     "Monitor", "MonitorState", "Norm", "NormrlError", "Qualifier", "QualifierError", "Setting",
     "SpecError", "Timeline", "TrajectoryError", "Triple", "load_domain", "load_grounding",
     "load_institution", "load_setting", "parse_institution", "read_trajectory",
-    "register_qualifier", "registered_qualifiers", "rewards", "verify",
+    "register_qualifier", "registered_qualifiers", "rewards", "verify", "envs", "make",
 ]
+
+
+def _register_gymnasium() -> None:
+    """``gymnasium.make("normrl/Store-v0")`` works after ``import normrl`` (without JAX)."""
+    try:
+        from normrl.adapters.gymnasium import register_envs
+    except ImportError:  # gymnasium is optional: pip install normrl[gym]
+        return
+    register_envs()
+
+
+_register_gymnasium()

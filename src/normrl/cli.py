@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_train_parser(subparsers)
     add_evaluate_parser(subparsers)
+    from normrl.envs.render_cli import add_render_parser
+
+    add_render_parser(subparsers)
     return parser
 
 
