@@ -61,11 +61,10 @@ def load_trial_params(path: str | Path, seeds: int) -> tuple[dict, dict]:
 
 
 def _runner_template(config: TrainConfig):
-    from normrl.train.ppo import PPO, init_vmapped
-    from normrl.train.run import make_env
+    from normrl.train.ppo import init_vmapped
+    from normrl.train.run import trainer_for
 
-    env, env_params = make_env(config)
-    trainer = PPO(config, env, env_params)
+    trainer = trainer_for(config)
     return jax.eval_shape(lambda k: init_vmapped(trainer, k),
                           jax.vmap(jax.random.PRNGKey)(jnp.arange(config.seeds)))
 

@@ -11,12 +11,14 @@ XLA thread pool fails loudly instead of hanging.
 
 from __future__ import annotations
 
+import dataclasses
 import faulthandler
 import json
 import os
 import sys
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -29,11 +31,32 @@ CHECKPOINT = "checkpoint.npz"
 
 
 def make_env(config: TrainConfig):
+    """The (env, params) of a config; the same objects for configs of the same environment,
+    so that trainers, and their compiled programs, can be shared (see :func:`trainer_for`)."""
+    return _make_env(config.env, config.institution, config.view, config.reward, config.goods,
+                     config.max_steps)
+
+
+@lru_cache(maxsize=32)
+def _make_env(env_id, institution, view, reward, goods, max_steps):
     from normrl.envs.registry import make
 
-    goods = list(config.goods) if config.goods else None
-    return make(config.env, institution=config.institution, view=config.view,
-                reward=config.reward, goods=goods, max_steps=config.max_steps)
+    return make(env_id, institution=institution, view=view, reward=reward,
+                goods=list(goods) if goods else None, max_steps=max_steps)
+
+
+@lru_cache(maxsize=32)
+def _trainer(config: TrainConfig):
+    from normrl.train.ppo import PPO
+
+    env, env_params = make_env(config)
+    return PPO(config, env, env_params)
+
+
+def trainer_for(config: TrainConfig):
+    """One PPO object per training program: runs that differ only in where they write, which
+    seeds they start from or what they start from compile once."""
+    return _trainer(dataclasses.replace(config, out="", seed=0, init_from=""))
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -62,7 +85,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
 
     from normrl.train.checkpoint import load_checkpoint, read_header, save_checkpoint
     from normrl.train.metrics import MetricsWriter, aggregate, read_metrics
-    from normrl.train.ppo import PPO, init_vmapped, train_chunk_vmapped
+    from normrl.train.ppo import init_vmapped, train_chunk_vmapped
 
     out = Path(config.out)
     checkpoint_path = out / CHECKPOINT
@@ -74,7 +97,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
                           "another --out")
     out.mkdir(parents=True, exist_ok=True)
     env, env_params = make_env(config)
-    trainer = PPO(config, env, env_params)
+    trainer = trainer_for(config)
     keys = jax.vmap(lambda s: jax.random.PRNGKey(s))(np.arange(config.seeds) + config.seed)
 
     start = time.perf_counter()
