@@ -35,7 +35,8 @@ if TYPE_CHECKING:
     from normrl.envs.base import Environment
 
 ENV_IDS = ("Store-v0", "Store3-v0", "FactoryYard-v0")
-_INSTITUTIONS = Path(__file__).resolve().parents[3] / "institutions"
+# shipped inside the package (the repository's top-level institutions/ links here)
+_INSTITUTIONS = Path(__file__).resolve().parents[1] / "institutions"
 
 
 def resolve_institution(institution: str | Path | Institution) -> Institution:
