@@ -68,6 +68,8 @@ class TrainConfig:
     """Hidden layer sizes of actor and critic."""
     max_steps: int = 2000
     """Episode time limit."""
+    reset_ratio: int = 1
+    """Fresh episodes drawn per step = num_envs / reset_ratio, shared among ended ones (1: exact)."""
     log_every: int = 10
     """Updates between metric rows (and progress bar refreshes)."""
     checkpoint_every: int = 50
@@ -91,7 +93,7 @@ class TrainConfig:
 
     def validate(self) -> TrainConfig:
         for name in ("seeds", "total_steps", "num_envs", "num_steps", "minibatch_size", "epochs",
-                     "max_steps", "log_every", "checkpoint_every"):
+                     "max_steps", "log_every", "checkpoint_every", "reset_ratio"):
             if getattr(self, name) < 1:
                 raise NormrlError(f"--{name.replace('_', '-')} must be at least 1, got "
                                   f"{getattr(self, name)}")
@@ -123,7 +125,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     # tuned for a 2-core CPU: many small envs and a small network, see docs/training.md
     "fast": dict(entropy=1e-2, gamma=0.99, gae_lambda=0.95, lr=1e-3, hidden=(64, 64),
                  num_steps=64, minibatch_size=1024, num_envs=128, epochs=4, clip=0.2,
-                 anneal_lr=True),
+                 anneal_lr=True, reset_ratio=8),
     "none": {},
 }
 

@@ -75,8 +75,9 @@ class PPO:
 
     # ---- one update ----------------------------------------------------------------------
     def update(self, runner: Runner, _=None):
+        from normrl.envs.base import batch_step_autoreset
+
         c, env = self.config, self.env
-        step = jax.vmap(env.step_autoreset, in_axes=(0, 0, 0, None))
         num_norms = self._num_norms()
         zero_stats = {"episodes": jnp.float32(0), "return": jnp.float32(0),
                       "length": jnp.float32(0), "adherence": jnp.float32(0),
@@ -88,8 +89,8 @@ class PPO:
             logits, value = actor_critic(runner.params, runner.obs)
             action = jax.random.categorical(action_key, logits)
             log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[:, None], 1)[:, 0]
-            obs, env_state, reward, terminated, truncated, info = step(
-                jax.random.split(step_key, c.num_envs), runner.env_state, action, self.env_params)
+            obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
+                env, step_key, runner.env_state, action, self.env_params, c.reset_ratio)
             reward = _scalar_reward(reward).astype(jnp.float32)
             done = terminated | truncated
             transition = Transition(runner.obs, action, log_prob, value, reward, done)
