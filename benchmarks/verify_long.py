@@ -124,10 +124,10 @@ def main(argv=None) -> int:
 
 def _stages(trajectory: str) -> dict[str, float]:
     from normrl.semantics.timeline import read_trajectory
-    from normrl.verify import format_table, verify
+    from normrl.verification import format_table, verify
 
     start = time.perf_counter()  # start-up and imports, in a fresh interpreter
-    subprocess.run([sys.executable, "-c", "import normrl.cli, normrl.verify, "
+    subprocess.run([sys.executable, "-c", "import normrl.cli, normrl.verification, "
                     "normrl.semantics.monitor, jax"], check=True)
     stages = {"start-up + imports": time.perf_counter() - start}
     setting = _common.store_setting()

@@ -51,3 +51,9 @@ def test_console_script_help():
     out = subprocess.run([sys.executable, "-m", "normrl.cli", "verify", "--help"],
                          capture_output=True, text=True, check=True)
     assert "Exit status" in out.stdout
+
+
+def test_verify_stays_the_function_after_its_module_is_imported():
+    import normrl.verification  # noqa: F401 - importing the module must not shadow the function
+
+    assert callable(normrl.verify)

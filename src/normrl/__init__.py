@@ -29,7 +29,7 @@ _LAZY = {
     "MonitorState": ("normrl.semantics.monitor", "MonitorState"),
     "read_trajectory": ("normrl.semantics.timeline", "read_trajectory"),
     "Timeline": ("normrl.semantics.timeline", "Timeline"),
-    "verify": ("normrl.verify", "verify"),
+    "verify": ("normrl.verification", "verify"),
     "rewards": ("normrl.rewards", None),
     "make": ("normrl.envs.registry", "make"),
     "envs": ("normrl.envs", None),

@@ -37,7 +37,7 @@ def _add_verify(subparsers) -> None:
 def _verify(args) -> int:
     from normrl.semantics.timeline import read_trajectory
     from normrl.setting import load_setting
-    from normrl.verify import format_table, verify
+    from normrl.verification import format_table, verify
 
     if len(args.files) < 2:
         raise NormrlError("expected INSTITUTION DOMAIN GROUNDING TRAJECTORY or SETTING "

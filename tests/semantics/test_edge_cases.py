@@ -7,7 +7,7 @@ from helpers import DOMAIN, GROUNDING, finality, institution, states, step
 from normrl import Domain, Grounding
 from normrl.semantics.timeline import Timeline
 from normrl.setting import Setting
-from normrl.verify import verify
+from normrl.verification import verify
 
 PICK = ("robby", "pick")
 PAY = ("robby", "transfer")

@@ -162,7 +162,7 @@ def register_envs() -> None:
 def __getattr__(name: str) -> Any:
     # NormWrapper (norms for any Gymnasium env) lives in norm_wrapper.py; exported here too, on
     # first use, so that this module stays the one place for everything Gymnasium
-    if name in ("NormWrapper", "NormVectorWrapper"):
+    if name in ("NormWrapper", "NormVectorWrapper", "LabelingError"):
         from normrl.adapters import norm_wrapper
 
         return getattr(norm_wrapper, name)

@@ -1,0 +1,4 @@
+grounding:
+  roles: {Driver: [taxi]}
+  acts: {PickUp: [pickup], DropOff: [dropoff]}
+  arts: {Passenger: [passenger], Destination: [destination]}

@@ -1,0 +1,158 @@
+"""NormWrapper on a toy environment with known labels (gymnasium only, no SB3)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+from normrl.adapters.norm_wrapper import LabelingError, NormWrapper
+from normrl.semantics.timeline import read_trajectory
+
+from .toy import ACTIONS, Corridor, label, setting_parts
+
+
+def wrapped(**kwargs) -> NormWrapper:
+    return NormWrapper(Corridor(), *setting_parts(), labeling=label, **kwargs)
+
+
+def setting_files(tmp_path) -> list[str]:
+    from .toy import DOMAIN, GROUNDING, INSTITUTION
+
+    (tmp_path / "i.yaml").write_text(INSTITUTION)
+    (tmp_path / "d.yaml").write_text(DOMAIN)
+    (tmp_path / "g.yaml").write_text("grounding: " + json.dumps(GROUNDING))
+    return [str(tmp_path / n) for n in ("i.yaml", "d.yaml", "g.yaml")]
+
+
+def test_norm_states_equal_normrl_verify_on_the_recorded_trajectory(tmp_path, capsys):
+    from normrl.cli import main
+
+    files = setting_files(tmp_path)
+    env = NormWrapper(Corridor(), *files, labeling=label, reward="none",
+                      record=tmp_path / "ep{episode}.jsonl")
+    rng = np.random.default_rng(0)
+    seen: dict[int, list[list[int]]] = {}
+    for episode in range(4):
+        env.reset(seed=episode)
+        states, done = [], False
+        while not done:
+            _, _, terminated, truncated, info = env.step(int(rng.integers(len(ACTIONS))))
+            states.append(info["ns"].tolist())
+            done = terminated or truncated
+        seen[episode] = states
+    env.close()
+    verdicts = set()
+    for episode, states in seen.items():
+        path = tmp_path / f"ep{episode}.jsonl"
+        assert read_trajectory(path, env.setting.domain).steps == len(states)
+        capsys.readouterr()
+        status = main(["verify", *files, str(path), "--json"])
+        report = json.loads(capsys.readouterr().out)
+        assert status == (0 if report["adheres"] else 1)
+        for n, norm in enumerate(report["norms"]):
+            column = [s[n] for s in states]
+            expected = [[t, "nfv"[column[t]]] for t in range(len(column))
+                        if t == 0 or column[t] != column[t - 1]]
+            assert norm["changes"] == expected
+            verdicts.add(norm["state"])
+    assert verdicts >= {"v", "f"}  # random play reaches both verdicts, so the check has teeth
+
+
+def test_info_reward_and_termination():
+    env = wrapped(reward="stop_after_violation")
+    _, info = env.reset(seed=0)
+    assert info["ns_letters"] == ["n", "n", "n"] and info["cost"] == 0
+    env.unwrapped.pos = 1  # at the battery: pick, walk to the register, pay
+    _, reward, terminated, _, info = env.step(2)
+    assert info["ns_letters"][0] == "f" and not terminated
+    assert reward == pytest.approx(1 / 3 - 1e-4)
+    env.step(1)
+    _, _, _, _, info = env.step(1)
+    _, reward, terminated, _, info = env.step(3)
+    assert info["adheres"] and terminated and info["cost"] == 0
+    assert reward == pytest.approx(2 / 3 + 1.0 - 1e-4)
+
+
+def test_restart_after_violation_ends_at_the_violation():
+    env = wrapped(reward="restart_after_violation")
+    env.reset(seed=0)
+    env.unwrapped.pos = 0
+    _, _, terminated, _, info = env.step(3)  # pay with nothing picked: before is violated
+    assert terminated and info["cost"] >= 1 and "v" in info["ns_letters"]
+    env = wrapped(reward="restart_after_violation", terminate_on_violation=False)
+    env.reset(seed=0)
+    env.unwrapped.pos = 0
+    assert not env.step(3)[2]
+
+
+@pytest.mark.filterwarnings("ignore:.*different from the unwrapped version")
+def test_check_env_passes():
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(wrapped(reward="adherence", observe_norms=True), skip_render_check=True)
+    check_env(wrapped(reward="none"), skip_render_check=True)
+
+
+def test_observe_norms_appends_one_hot_states():
+    env = wrapped(observe_norms=True)
+    assert env.observation_space.shape == (5 + 3 * 3,)
+    assert env.observation_space.dtype == np.float32
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    np.testing.assert_array_equal(obs[5:].reshape(3, 3), np.eye(3)[info["ns"]])
+    with pytest.raises(ValueError, match="1-D Box"):
+        NormWrapper(gymnasium.make("FrozenLake-v1"), *setting_parts(), labeling=label,
+                    observe_norms=True)
+
+
+@pytest.mark.parametrize("output, message", [
+    ({"active": [["robby", "pik"]]}, "unknown behavior \"pik\" in 'active' (did you mean 'pick'?)"),
+    ({"activ": [["robby", "pick"]]}, "unknown class 'activ'"),
+    ({"active": [["robby"]]}, "an atom of 'active' is [agent, behavior]"),
+    ([["robby", "pick"]], "expected a dict mapping classes to atoms, got list"),
+    ({"at": np.zeros((2, 2), bool)}, "class 'at' given as an array of shape (2, 2)"),
+])
+def test_bad_labels_get_one_clear_error(output, message):
+    def bad_label(obs, action, info, env):
+        return output
+
+    env = NormWrapper(Corridor(), *setting_parts(), labeling=bad_label)
+    env.reset(seed=0)
+    with pytest.raises(LabelingError) as caught:
+        env.step(0)
+    text = str(caught.value)
+    assert message in text
+    assert "labeling function" in text and "bad_label" in text and "step 0 of episode 0" in text
+    assert "normrl verify" in text and "active, used, at" in text
+
+
+def test_setting_from_files_and_arrays(tmp_path):
+    paths = setting_files(tmp_path)
+
+    def array_label(obs, action, info, env):
+        active = np.zeros((1, 4), bool)
+        active[0, int(action)] = True
+        return {"active": active}
+
+    env = NormWrapper(Corridor(), *map(str, paths), labeling=array_label, reward="none")
+    env.reset(seed=0)
+    assert env.step(3)[4]["ns_letters"][2] == "v"  # transfer with no pick: before violated
+    with pytest.raises(ValueError, match="unknown reward family 'adherance'"):
+        NormWrapper(Corridor(), *paths, labeling=label, reward="adherance")
+    with pytest.raises(ValueError, match="unknown agent 'bobby'"):
+        NormWrapper(Corridor(), *paths, labeling=label, agent="bobby")
+
+
+def test_wrappers_of_one_setting_share_one_compilation():
+    envs = [wrapped(reward="transitions") for _ in range(3)]
+    advance = envs[0]._advance
+    assert all(env._advance is advance for env in envs)
+    for env in envs:
+        env.reset(seed=0)
+        for t in range(10):
+            env.step(t % len(ACTIONS))
+    assert advance._cache_size() == 1  # no step recompiled
