@@ -4,11 +4,14 @@
 ``Store-v0``              the store with 13 item types (paper Experiments 2-5)
 ``Store3-v0``             the simplified store with 3 items (paper Experiment 1)
 ``FactoryYard-v0``        Forky in the factory yard (paper Experiment 3 B)
+``Market-v0``             Robby the buyer and Kobby the seller (paper Experiment 5; two
+                          agents: PettingZoo, ``normrl.adapters.pettingzoo``)
 ========================  ==========================================================
 
 Parameters (all keyword, all optional):
 
-* ``institution``: ``"store-basic"`` (default: the 3 norms of Experiments 1-3), ``"store"``
+* ``institution``: ``"store-basic"`` (the default: the 3 norms of Experiments 1-3; Market-v0
+  defaults to ``"market"``), ``"store"``
   (5 norms, Experiment 4), a path to an institution YAML file, or an
   :class:`~normrl.institution.Institution`.
 * ``items``: 3 or 13 (``Store-v0`` only; ``Store3-v0`` is ``items=3``).
@@ -35,6 +38,8 @@ if TYPE_CHECKING:
     from normrl.envs.base import Environment
 
 ENV_IDS = ("Store-v0", "Store3-v0", "FactoryYard-v0")
+# environments with an agent axis (actions int[A], rewards float[A]): PettingZoo, not Gymnasium
+MULTI_AGENT_ENV_IDS = ("Market-v0",)
 # shipped inside the package (the repository's top-level institutions/ links here)
 _INSTITUTIONS = Path(__file__).resolve().parents[1] / "institutions"
 
@@ -80,14 +85,20 @@ def _env(name: str, inst: Institution, items: int | None, view: str) -> Any:
     raise ValueError(f"unknown environment '{name}'; expected one of {', '.join(ENV_IDS)}")
 
 
-def make(name: str, *, institution: str | Path | Institution = "store-basic",
+def make(name: str, *, institution: str | Path | Institution | None = None,
          items: int | None = None, view: str = "standard", reward: str = "adherence",
          grounding: Grounding | dict | str | Path | None = None,
          goods: str | Sequence[str] | None = None, max_steps: int = 2000,
          **world: Any) -> tuple[Environment, Any]:
     """Build a registered environment and its params (see the module docstring)."""
     name = name.removeprefix("normrl/")
-    env = _env(name, resolve_institution(institution), items, view)
+    if name in MULTI_AGENT_ENV_IDS:
+        from normrl.envs.market.env import make_market
+
+        return make_market(name, institution=institution or "market", items=items, view=view,
+                           reward=reward, grounding=grounding, goods=goods,
+                           max_steps=max_steps, **world)
+    env = _env(name, resolve_institution(institution or "store-basic"), items, view)
     base = _grounding(grounding, env.default_grounding())
     if goods is None:
         groundings = [base]

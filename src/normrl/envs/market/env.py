@@ -1,0 +1,348 @@
+"""Market (Robby and Kobby): the store with a second robot, the seller.
+
+Environment card
+----------------
+* Agents: ``robby`` (the Buyer) and ``kobby`` (the Seller), in this order on every agent axis.
+* World: the store's layouts (``num_items`` 3 or 13, :mod:`normrl.envs.store.generator`);
+  each episode draws the items' shelf cells and two distinct start cells and headings.
+* Actions are simultaneous: ``step`` takes ``int[2]``, one action per robot, and the frame is
+  read after both have acted.
+* Behaviors: the store's eight (Robby can do them all) plus ``accept`` and ``decline``
+  (Kobby: forward, backward, left, right, wait, accept, decline). Preconditions as in the store,
+  and:
+
+  ============  ===================================================================
+  forward,      also blocked by the other robot: the target cell may be neither where
+  backward      the other robot stands at the start of the step nor where it moves to
+  accept,       a payment within range: another robot's ``transfer`` is active in this
+  decline       same step and it is within ``accept_range`` (2, Chebyshev) of Kobby
+  ============  ===================================================================
+  So Kobby cannot accept a payment that is not being made: a pay without an accept in the
+  same step leaves the payment unmatched, which ``equals`` turns into a violation.
+* State variables: ``active[2, 10]``, ``used[2, 10, O]`` (pick uses the item; transfer and
+  accept use the register when the robot is at it), ``at``/``near``/``has[2, O]``; the
+  objects are the items, register, door, robby and kobby (a robot is never at itself).
+* Observations ``float32[2, D]``: each robot's own 7-ray sensor (the other robot is a tag of
+  its own in the standard view, an obstacle in the abstract one) and own state, laid out by
+  :mod:`normrl.envs.views`. Standard actions: each robot's own behaviors (8 and 7, padded to 8;
+  ``valid_actions`` marks the real ones); abstract: movement + one per act (8 each; an act
+  that grounds no behavior of the robot does nothing).
+* Rewards ``float32[2]`` from :func:`normrl.rewards.norm_reward`: the adherence reward to
+  every robot grounded to a role, each norm's shaping to the robots of its roles.
+* Institution: ``institutions/market.yaml`` (store-basic + Seller, ReceivePayment,
+  ``mustAt(Seller, ReceivePayment, PayPlace)``, ``equals(Pay, ReceivePayment)``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from normrl.domain import Domain
+from normrl.envs import views
+from normrl.envs.base import Environment, norm_info, sample_grounding, stack_groundings
+from normrl.envs.lattice import cast_rays, chebyshev
+from normrl.envs.market.generator import LAYOUTS, Layout, sample_market
+from normrl.envs.market.types import (
+    ACCEPT,
+    AGENTS,
+    BACKWARD,
+    BEHAVIORS,
+    CAN,
+    DECLINE,
+    FIXED_OBJECTS,
+    FORWARD,
+    KOBBY,
+    LEFT,
+    MOVEMENT,
+    OPEN_DOOR,
+    PICK,
+    RIGHT,
+    ROBBY,
+    TRANSFER,
+    MarketParams,
+    MarketState,
+)
+from normrl.envs.store.env import RAY_LENGTH, RAYS, default_grounding
+from normrl.envs.store.generator import FREE, ray_table
+from normrl.envs.store.types import DIRECTIONS, ITEMS_13
+from normrl.grounding import Grounding
+from normrl.institution.model import Institution
+from normrl.rewards import RewardParams, norm_reward, reward_init
+from normrl.semantics.monitor import Monitor
+
+ENV_ID = "Market-v0"
+DEFAULT_GROUNDING = {"roles": {"Buyer": [AGENTS[ROBBY]], "Seller": [AGENTS[KOBBY]]},
+                     "acts": {"GetGoods": ["pick"], "Pay": ["transfer"],
+                              "ReceivePayment": ["accept"], "Exit": ["open_door"]},
+                     "arts": {"Goods": ["battery"], "PayPlace": ["register"],
+                              "ExitPlace": ["door"]}}
+
+
+def market_domain(num_items: int) -> Domain:
+    return Domain(f"market-{num_items}", AGENTS, BEHAVIORS, ITEMS_13[:num_items] + FIXED_OBJECTS,
+                  {a: frozenset(CAN[a]) for a in AGENTS},
+                  {"has": ("agent", "object"), "near": ("agent", "object")})
+
+
+class MarketEnv(Environment[MarketState, MarketParams]):
+    """The market for one institution, size and view (these fix the array shapes)."""
+
+    num_agents = len(AGENTS)
+    agents = AGENTS
+
+    def __init__(self, institution: Institution, num_items: int = 13,
+                 view: views.View = "standard"):
+        if num_items not in LAYOUTS:
+            raise ValueError(f"num_items must be one of {sorted(LAYOUTS)}, not {num_items}")
+        self.name = f"Market{num_items}"
+        self.institution, self.num_items, self.view = institution, num_items, views.check_view(view)
+        self.domain = market_domain(num_items)
+        self.monitor = Monitor(institution)
+        self.layout = Layout.parse(LAYOUTS[num_items])
+        objects = self.domain.objects
+        self.register_obj, self.door_obj = objects.index("register"), objects.index("door")
+        self._robot_obj = jnp.asarray([objects.index(a) for a in AGENTS], jnp.int32)
+        self._base = jnp.asarray(self.layout.base_codes({"R": self.register_obj,
+                                                         "D": self.door_obj}))
+        self._fixed_cells = jnp.asarray([self.layout.fixed["R"], self.layout.fixed["D"]],
+                                        dtype=jnp.int32)
+        self._is_item = jnp.asarray([o in ITEMS_13 for o in objects])
+        can = self.domain.can_matrix()
+        self._can = jnp.asarray(can)
+        # standard view: each robot's own behaviors, padded with "does nothing" (-1)
+        own = [np.flatnonzero(row) for row in can]
+        table = np.full((len(AGENTS), max(map(len, own))), -1, np.int32)
+        for a, behaviors in enumerate(own):
+            table[a, : len(behaviors)] = behaviors
+        self._standard_table = jnp.asarray(table)
+        self._holds_items = jnp.arange(len(AGENTS)) == ROBBY  # the state has one ``held``
+        self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
+        self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
+        self._ray_hits = jax.jit(lambda cells, pos, heading: jax.vmap(
+            self.cast_rays, (None, 0, 0))(self.codes(cells, pos), pos, heading))
+
+    # -- sizes and names ------------------------------------------------------------------
+    @property
+    def num_arts(self) -> int:
+        return len(self.institution.arts)
+
+    @property
+    def observation_size(self) -> int:
+        return views.observation_size(self.view, rays=RAYS, num_objects=len(self.domain.objects),
+                                      num_behaviors=len(BEHAVIORS), num_arts=self.num_arts,
+                                      num_acts=len(self.institution.acts))
+
+    @property
+    def num_actions(self) -> int:
+        """Actions per robot (the larger robot's count; see :attr:`valid_actions`)."""
+        if self.view == "standard":
+            return int(self._standard_table.shape[1])
+        return views.num_actions(self.view, len(BEHAVIORS), MOVEMENT, len(self.institution.acts))
+
+    @property
+    def valid_actions(self) -> np.ndarray:
+        """bool[A, num_actions]: the actions each robot really has (padding is False)."""
+        if self.view == "standard":
+            return np.asarray(self._standard_table) >= 0
+        return np.ones((self.num_agents, self.num_actions), bool)
+
+    @property
+    def agent_action_names(self) -> tuple[tuple[str, ...], ...]:
+        if self.view == "standard":
+            return tuple(tuple(BEHAVIORS[b] for b in row if b >= 0)
+                         for row in np.asarray(self._standard_table))
+        names = views.action_names(self.view, BEHAVIORS, MOVEMENT, self.institution.acts)
+        return (names,) * self.num_agents
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return self.agent_action_names[ROBBY]
+
+    # -- params ---------------------------------------------------------------------------
+    def default_grounding(self) -> Grounding:
+        return default_grounding(self.institution, DEFAULT_GROUNDING)
+
+    def default_params(self) -> MarketParams:
+        return self.make_params()
+
+    def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
+                    weights: Sequence[float] | None = None, reward_family: str = "adherence",
+                    max_steps: int = 2000, transfer_range: int = 2, accept_range: int = 2,
+                    near_radius: int = 2) -> MarketParams:
+        if groundings is None:
+            groundings = self.default_grounding()
+        if isinstance(groundings, Grounding):
+            groundings = [groundings]
+        masks = stack_groundings([g.masks(self.institution, self.domain) for g in groundings])
+        w = np.ones(len(groundings)) if weights is None else np.asarray(weights, dtype=float)
+        return MarketParams(
+            groundings=masks, grounding_logits=jnp.asarray(np.log(w / w.sum()), jnp.float32),
+            reward=RewardParams.for_family(reward_family, self.monitor.num_norms),
+            max_steps=jnp.int32(max_steps), transfer_range=jnp.int32(transfer_range),
+            accept_range=jnp.int32(accept_range), near_radius=jnp.int32(near_radius))
+
+    def render(self, state: MarketState, extra: tuple[str, ...] = ()) -> np.ndarray:
+        """uint8[H, W, 3] picture of an unbatched state (:mod:`.viewer`)."""
+        from normrl.envs.market.viewer import render
+        return render(self, state, extra)
+
+    # -- dynamics -------------------------------------------------------------------------
+    def codes(self, item_cell: jax.Array, pos: jax.Array) -> jax.Array:
+        """int8[H, W]: the store's codes with the items and both robots placed."""
+        items = 2 + jnp.arange(self.num_items, dtype=jnp.int8)
+        codes = self._base.at[item_cell[:, 0], item_cell[:, 1]].set(items, mode="drop")
+        return codes.at[pos[:, 0], pos[:, 1]].set((2 + self._robot_obj).astype(jnp.int8))
+
+    def cast_rays(self, codes: jax.Array, pos: jax.Array, heading: jax.Array):
+        return cast_rays(self._rays, RAY_LENGTH, codes, pos, heading)
+
+    def ray_hits(self, state: MarketState):
+        """``(hit_code int32[A, R], hit_dist float32[A, R])``, jitted (the viewer's rays)."""
+        return self._ray_hits(state.item_cell, state.pos, state.heading)
+
+    def relations(self, pos: jax.Array, item_cell: jax.Array, held: jax.Array,
+                  near_radius: jax.Array):
+        """``(at, near, has)`` bool[A, O]."""
+        cells = jnp.concatenate([item_cell, self._fixed_cells, pos])
+        present = (cells[:, 0] >= 0)[None, :]
+        present = present & (jnp.arange(cells.shape[0])[None, :] != self._robot_obj[:, None])
+        distance = chebyshev(cells[None, :, :], pos[:, None, :])
+        has = jnp.zeros((self.num_agents, cells.shape[0]), bool).at[ROBBY, held].set(
+            held >= 0, mode="drop")
+        return present & (distance <= 1), present & (distance <= near_radius), has
+
+    def action_table(self, masks) -> jax.Array:
+        """int32[A, num_actions]: the behavior each robot's action performs (-1 nothing)."""
+        if self.view == "standard":
+            return self._standard_table
+        return jax.vmap(lambda can: views.action_behaviors(self.view, masks, can, MOVEMENT))(
+            self._can)
+
+    def observe(self, state: MarketState, params: MarketParams) -> jax.Array:
+        codes = self.codes(state.item_cell, state.pos)
+        _, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
+        table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
+
+        def one(pos, heading, motion, executed, near, has):
+            hit_code, hit_dist = self.cast_rays(codes, pos, heading)
+            return views.observation(self.view, table=table, hit_code=hit_code,
+                                     hit_dist=hit_dist, heading=heading, motion=motion,
+                                     executed=executed, near=near, has=has, masks=state.masks,
+                                     is_item=self._is_item, num_arts=self.num_arts)
+
+        return jax.vmap(one)(state.pos, state.heading, state.motion, state.executed, near, has)
+
+    def reset(self, key: jax.Array, params: MarketParams) -> tuple[jax.Array, MarketState]:
+        k_grounding, k_place = jax.random.split(key)
+        masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
+        item_cell, pos, heading = sample_market(k_place, self.layout, self.num_items)
+        monitor = self.monitor.init(masks)
+        a, b = self.num_agents, len(BEHAVIORS)
+        state = MarketState(
+            pos=pos, heading=heading, item_cell=item_cell, held=jnp.int32(-1),
+            door_open=jnp.bool_(False), motion=jnp.zeros((a, 2), jnp.int32),
+            executed=jnp.zeros((a, b), bool), last=jnp.full(a, -1, jnp.int32),
+            t=jnp.int32(0), masks=masks, monitor=monitor, carry=reward_init(monitor.ns),
+            ns=monitor.ns)
+        return self.observe(state, params), state
+
+    def _possible(self, state: MarketState, params: MarketParams, behavior: jax.Array):
+        """``(possible bool[A, B], front, back, item_in_front)``: the preconditions of the
+        chosen behaviors (accept and decline still False: they wait for the transfers)."""
+        direction = self._dirs[state.heading]
+        front, back = state.pos + direction, state.pos - direction
+        free = lambda cells: self._base[cells[:, 0], cells[:, 1]] == FREE
+        target = jnp.where((behavior == FORWARD)[:, None], front,
+                           jnp.where((behavior == BACKWARD)[:, None], back, state.pos))
+        other = ~jnp.eye(self.num_agents, dtype=bool)
+        same = lambda x, y: jnp.all(x[:, None, :] == y[None, :, :], axis=-1) & other
+        # conservative, order-free collision rule: no robot moves into a cell another robot
+        # holds or enters in the same step (so two robots never share or swap cells)
+        blocked = jnp.any(same(target, state.pos) | same(target, target), axis=1)
+        item_in_front = jnp.all(state.item_cell[None] == front[:, None], axis=-1)  # [A, I]
+        near_register = chebyshev(state.pos, self._fixed_cells[0]) <= params.transfer_range
+        none = jnp.zeros(self.num_agents, bool)
+        always = ~none
+        possible = jnp.stack([
+            free(front) & ~blocked, free(back) & ~blocked, always, always, always,
+            jnp.any(item_in_front, axis=1) & (state.held < 0) & self._holds_items,
+            near_register, jnp.all(front == self._fixed_cells[1], axis=-1), none, none], axis=1)
+        return possible & self._can, front, back, item_in_front
+
+    def step(self, key: jax.Array, state: MarketState, action: jax.Array, params: MarketParams):
+        del key  # deterministic given the state and both actions
+        table = self.action_table(state.masks)
+        behavior = table[jnp.arange(self.num_agents), action]
+        possible, front, back, item_in_front = self._possible(state, params, behavior)
+        chosen = jax.nn.one_hot(behavior, len(BEHAVIORS), dtype=bool)  # -1 -> all False
+        active = chosen & possible
+        # a payment can be taken only while it is made: a second pass once transfers are known
+        paying = active[:, TRANSFER]
+        close = chebyshev(state.pos[:, None, :], state.pos[None, :, :]) <= params.accept_range
+        payer = jnp.any(close & paying[None, :] & ~jnp.eye(self.num_agents, dtype=bool), axis=1)
+        takes = payer & self._can[:, ACCEPT]
+        active = active.at[:, ACCEPT].set(chosen[:, ACCEPT] & takes)
+        active = active.at[:, DECLINE].set(chosen[:, DECLINE] & takes)
+        done_b = jnp.any(active, axis=1)
+
+        pos = jnp.where(active[:, FORWARD, None], front,
+                        jnp.where(active[:, BACKWARD, None], back, state.pos))
+        heading = (state.heading + active[:, RIGHT].astype(jnp.int32)
+                   - active[:, LEFT].astype(jnp.int32)) % 8
+        picks = active[ROBBY, PICK]
+        picked = jnp.argmax(item_in_front[ROBBY])
+        taken = picks & (jnp.arange(self.num_items) == picked)
+        item_cell = jnp.where(taken[:, None], -1, state.item_cell)
+        held = jnp.where(picks, picked, state.held).astype(jnp.int32)
+
+        at, near, has = self.relations(pos, item_cell, held, params.near_radius)
+        used = jnp.zeros(active.shape + (len(self.domain.objects),), bool)
+        used = used.at[ROBBY, PICK, picked].set(picks)
+        register = self.register_obj
+        used = used.at[:, TRANSFER, register].set(active[:, TRANSFER] & at[:, register])
+        used = used.at[:, ACCEPT, register].set(active[:, ACCEPT] & at[:, register])
+        frame = {"active": active, "used": used, "at": at, "has": has, "near": near}
+        monitor, ns, final = self.monitor.step(state.monitor, frame)
+        carry, reward, terminated = norm_reward(
+            params.reward, state.carry, state.ns, ns, self.monitor.norm_agents(state.masks),
+            jnp.any(state.masks.role, axis=0))
+        t = state.t + 1
+        truncated = (t >= params.max_steps) & ~terminated
+        state = MarketState(
+            pos=pos, heading=heading, item_cell=item_cell, held=held,
+            door_open=state.door_open | active[ROBBY, OPEN_DOOR], motion=pos - state.pos,
+            executed=state.executed | active, last=jnp.where(done_b, behavior, -1), t=t,
+            masks=state.masks, monitor=monitor, carry=carry, ns=ns)
+        info = norm_info(ns, final)
+        info["frame"] = frame
+        return self.observe(state, params), state, reward, terminated, truncated, info
+
+
+@lru_cache(maxsize=16)
+def _market_env(institution: Institution, items: int, view: str) -> MarketEnv:
+    # one object per configuration, as the registry does, so jitted functions are shared
+    return MarketEnv(institution, num_items=items, view=view)  # type: ignore[arg-type]
+
+
+def make_market(name: str = ENV_ID, *, institution: str | Path | Institution = "market",
+                items: int | None = None, view: str = "standard", reward: str = "adherence",
+                grounding: Grounding | dict | str | Path | None = None,
+                goods: str | Sequence[str] | None = None, max_steps: int = 2000,
+                **world: Any) -> tuple[MarketEnv, MarketParams]:
+    """``Market-v0``: as :func:`normrl.envs.make`, with the Market institution by default."""
+    from normrl.envs.registry import _grounding, resolve_institution
+
+    if name.removeprefix("normrl/") != ENV_ID:
+        raise ValueError(f"make_market builds {ENV_ID}, not '{name}'")
+    env = _market_env(resolve_institution(institution), items or 13, view)
+    base = _grounding(grounding, env.default_grounding())
+    names = [] if goods is None else [goods] if isinstance(goods, str) else list(goods)
+    groundings = [base.replace(arts={"Goods": g}) for g in names] or [base]
+    return env, env.make_params(groundings, reward_family=reward, max_steps=max_steps, **world)

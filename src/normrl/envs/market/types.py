@@ -1,0 +1,72 @@
+"""The market's state and parameters (JAX pytrees) and its fixed vocabulary.
+
+The market is the store with a second robot: the vocabulary extends the store's, and every
+per-agent field carries a leading agent axis A = 2 (Robby, then Kobby).
+"""
+
+from __future__ import annotations
+
+import chex
+import jax
+
+from normrl.envs.store.types import BEHAVIORS as STORE_BEHAVIORS
+from normrl.envs.store.types import FIXED_OBJECTS as STORE_FIXED
+from normrl.envs.store.types import MOVEMENT
+from normrl.grounding import GroundingMasks
+from normrl.rewards import RewardCarry, RewardParams
+from normrl.semantics.monitor import MonitorState
+
+BUYER, SELLER = "robby", "kobby"
+AGENTS = (BUYER, SELLER)
+ROBBY, KOBBY = range(len(AGENTS))
+BEHAVIORS = STORE_BEHAVIORS + ("accept", "decline")
+FORWARD, BACKWARD, LEFT, RIGHT, WAIT, PICK, TRANSFER, OPEN_DOOR, ACCEPT, DECLINE = range(
+    len(BEHAVIORS))
+# the robots are objects too, so each one's rays see the other (and norms may target them)
+FIXED_OBJECTS = STORE_FIXED + AGENTS
+CAN = {BUYER: STORE_BEHAVIORS,
+       SELLER: tuple(BEHAVIORS[b] for b in MOVEMENT) + ("accept", "decline")}
+
+__all__ = [
+    "ACCEPT",
+    "AGENTS",
+    "BEHAVIORS",
+    "CAN",
+    "DECLINE",
+    "FIXED_OBJECTS",
+    "KOBBY",
+    "MOVEMENT",
+    "ROBBY",
+    "MarketParams",
+    "MarketState",
+]
+
+
+@chex.dataclass(frozen=True)
+class MarketParams:
+    """Everything an episode may vary without recompiling."""
+
+    groundings: GroundingMasks  # G stacked candidates, leading axis G
+    grounding_logits: jax.Array  # float32[G]
+    reward: RewardParams
+    max_steps: jax.Array  # int32
+    transfer_range: jax.Array  # int32: Chebyshev radius around the register where transfer works
+    accept_range: jax.Array  # int32: Chebyshev radius from the seller to a payer it can take from
+    near_radius: jax.Array  # int32
+
+
+@chex.dataclass(frozen=True)
+class MarketState:
+    pos: jax.Array  # int32[A, 2] (y, x)
+    heading: jax.Array  # int32[A] in 0..7
+    item_cell: jax.Array  # int32[I, 2]: shelf cell of each item, (-1, -1) while held
+    held: jax.Array  # int32: Robby's held item, -1 for none (Kobby never holds one)
+    door_open: jax.Array  # bool
+    motion: jax.Array  # int32[A, 2]
+    executed: jax.Array  # bool[A, B]: behaviors executed so far in this episode
+    last: jax.Array  # int32[A]: behavior executed in the last step, -1 if none
+    t: jax.Array  # int32
+    masks: GroundingMasks
+    monitor: MonitorState
+    carry: RewardCarry
+    ns: jax.Array  # int8[N]

@@ -1,0 +1,10 @@
+# Robby (buyer) and Kobby (seller) in the store with 3 items (the paper's Experiment 5);
+# the robots are objects too, so sensors and norms can refer to them.
+domain: market-3
+agents: [robby, kobby]
+behaviors: [forward, backward, left, right, wait, pick, transfer, open_door, accept, decline]
+objects: [battery, drill, ax, register, door, robby, kobby]
+can:
+  robby: [forward, backward, left, right, wait, pick, transfer, open_door]
+  kobby: [forward, backward, left, right, wait, accept, decline]
+classes: {has: [agent, object], near: [agent, object]}

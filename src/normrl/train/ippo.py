@@ -1,0 +1,295 @@
+"""Independent PPO for environments with an agent axis (the market): one actor-critic per
+agent, trained in parallel inside one jitted program, vmapped over seeds.
+
+    trainer = IPPO(config, env, env_params)
+    runner = trainer.init(key)                          # or init_vmapped(trainer, keys)
+    runner, metrics = trainer.train_chunk(runner, n)    # n updates inside one lax.scan
+
+Each agent's network sees only its own observation (``obs[:, a]``) and gets its own reward
+(``reward[:, a]``); the joint action goes to the environment. Per agent the update is exactly
+:class:`normrl.train.ppo.PPO`'s: its GAE, its networks and its clipped loss (``PPO._learn``),
+vmapped over a leading agent axis of parameters, optimiser states and batches. So agents share
+no weights and no gradients, only the trajectory (paper, Experiment 5). Padded actions (the
+seller has 7 standard actions, the buyer 8) do nothing, like the abstract view's acts that
+ground no behavior of an agent, and are left to the policy to ignore.
+
+:func:`run_exp5` trains both robots of ``Market-v0`` over seeds and writes per-agent curves.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from functools import partial
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from normrl.envs.base import batch_step_autoreset
+from normrl.train.config import TrainConfig
+from normrl.train.networks import actor_critic, init_actor_critic
+from normrl.train.ppo import PPO, Runner, Transition, gae
+
+
+class MultiRunner(NamedTuple):
+    params: Any  # actor-critic pytree with a leading agent axis A
+    opt_state: Any  # leading agent axis A
+    env_state: Any
+    obs: jax.Array  # float32[E, A, D]
+    key: jax.Array
+    update: jax.Array  # int32
+    episode_return: jax.Array  # float32[E, A]
+    episode_length: jax.Array  # int32[E]
+
+
+def _agent_major(x: jax.Array) -> jax.Array:
+    """[E, A, ...] -> [A, E, ...]: the agent axis in front, where the vmaps expect it."""
+    return jnp.swapaxes(x, 0, 1)
+
+
+class IPPO:
+    """``shared=False``: one network per agent. ``shared=True``: one network for all agents,
+    with a one-hot of the agent (its role) appended to its observation, trained on every
+    agent's samples as one batch."""
+
+    def __init__(self, config: TrainConfig, env, env_params, reset_ratio: int = 1,
+                 shared: bool = False):
+        self.config, self.env, self.env_params = config, env, env_params
+        self.num_agents = int(env.num_agents)
+        self.reset_ratio, self.shared = reset_ratio, shared
+        self.input_size = env.observation_size + (self.num_agents if shared else 0)
+        # a single-agent PPO supplies the optimiser and the update; shared, it sees A times
+        # the environments per update (same number of updates, so the same LR schedule)
+        a = self.num_agents if shared else 1
+        self.ppo = PPO(dataclasses.replace(config, num_envs=config.num_envs * a,
+                                           total_steps=config.total_steps * a), env, env_params)
+
+    def init(self, key: jax.Array) -> MultiRunner:
+        c, env = self.config, self.env
+        key, net_key, env_key = jax.random.split(key, 3)
+        init = lambda k: init_actor_critic(k, self.input_size, env.num_actions, c.hidden)
+        if self.shared:
+            params = init(net_key)
+            opt_state = self.ppo.optimizer.init(params)
+        else:
+            params = jax.vmap(init)(jax.random.split(net_key, self.num_agents))
+            opt_state = jax.vmap(self.ppo.optimizer.init)(params)
+        obs, env_state = jax.vmap(env.reset, in_axes=(0, None))(
+            jax.random.split(env_key, c.num_envs), self.env_params)
+        return MultiRunner(params, opt_state, env_state, obs, key, jnp.int32(0),
+                           jnp.zeros((c.num_envs, self.num_agents), jnp.float32),
+                           jnp.zeros(c.num_envs, jnp.int32))
+
+    def _inputs(self, obs: jax.Array) -> jax.Array:
+        """[E, A, D] -> [A, E, D'] network inputs: own observation (+ role one-hot, shared)."""
+        x = _agent_major(obs)
+        if not self.shared:
+            return x
+        role = jnp.broadcast_to(jnp.eye(self.num_agents, dtype=x.dtype)[:, None, :],
+                                x.shape[:2] + (self.num_agents,))
+        return jnp.concatenate([x, role], axis=-1)
+
+    def _policy(self, params, obs: jax.Array):
+        """Per agent on its own observation: ``(logits [A, E, n], value [A, E])``."""
+        if self.shared:
+            return actor_critic(params, self._inputs(obs))
+        return jax.vmap(actor_critic)(params, self._inputs(obs))
+
+    def _learn(self, runner: MultiRunner, batch: Transition, advantages, targets):
+        """PPO's own update, per agent (vmapped) or on all agents' samples (shared)."""
+        key, learn_key = jax.random.split(runner.key)
+        if self.shared:
+            # [A, T, E, ...] -> [T, A * E, ...]: the agents are extra environments
+            merge = lambda x: jnp.swapaxes(x, 0, 1).reshape(
+                (x.shape[1], -1) + x.shape[3:])
+            state = Runner(runner.params, runner.opt_state, None, None, learn_key, None, None,
+                           None)
+            state, losses = self.ppo._learn(state, *jax.tree.map(
+                merge, (batch, advantages, targets)))
+            losses = jax.tree.map(lambda v: jnp.broadcast_to(v, (self.num_agents,)), losses)
+        else:
+            state = Runner(runner.params, runner.opt_state, None, None,
+                           jax.random.split(learn_key, self.num_agents), None, None, None)
+            state, losses = jax.vmap(self.ppo._learn)(state, batch, advantages, targets)
+        return runner._replace(params=state.params, opt_state=state.opt_state, key=key), losses
+
+    def update(self, runner: MultiRunner, _=None):
+        c, env = self.config, self.env
+        num_norms = self.ppo._num_norms()
+        zero = {"episodes": jnp.float32(0), "return": jnp.zeros(self.num_agents),
+                "length": jnp.float32(0), "adherence": jnp.float32(0),
+                "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms)}
+
+        def one_step(carry, _):
+            runner, stats = carry
+            key, action_key, step_key = jax.random.split(runner.key, 3)
+            logits, value = self._policy(runner.params, runner.obs)
+            action = jax.random.categorical(action_key, logits)  # [A, E]
+            log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[..., None],
+                                           -1)[..., 0]
+            obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
+                env, step_key, runner.env_state, action.T, self.env_params,
+                reset_ratio=self.reset_ratio)
+            reward = reward.astype(jnp.float32)  # [E, A]
+            done = terminated | truncated
+            transition = Transition(self._inputs(runner.obs), action, log_prob, value,
+                                    reward.T, jnp.broadcast_to(done, action.shape))
+            ep_return = runner.episode_return + reward
+            ep_length = runner.episode_length + 1
+            ended = done.astype(jnp.float32)
+            ns = info["ns"]
+            stats = {
+                "episodes": stats["episodes"] + ended.sum(),
+                "return": stats["return"] + (ep_return * ended[:, None]).sum(0),
+                "length": stats["length"] + (ep_length * ended).sum(),
+                "adherence": stats["adherence"] + (info["adheres"] * ended).sum(),
+                "fulfilled": stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0),
+                "violated": stats["violated"] + ((ns == 2) * ended[:, None]).sum(0),
+            }
+            runner = runner._replace(env_state=env_state, obs=obs, key=key,
+                                     episode_return=jnp.where(done[:, None], 0.0, ep_return),
+                                     episode_length=jnp.where(done, 0, ep_length))
+            return (runner, stats), transition
+
+        (runner, stats), batch = jax.lax.scan(one_step, (runner, zero), None, c.num_steps)
+        batch = jax.tree.map(_agent_major, batch)  # [T, A, E] -> [A, T, E]
+        _, last_value = self._policy(runner.params, runner.obs)
+        advantages, targets = jax.vmap(gae, (0, 0, None, None))(batch, last_value, c.gamma,
+                                                                c.gae_lambda)
+        runner, losses = self._learn(runner, batch, advantages, targets)
+        count = jnp.maximum(stats["episodes"], 1.0)
+        metrics = {
+            "episodes": stats["episodes"],
+            "episode_return": stats["return"] / count,  # [A]
+            "episode_length": stats["length"] / count,
+            "adherence_rate": stats["adherence"] / count,  # joint: the trajectory adheres
+            "norm_fulfilled": stats["fulfilled"] / count,
+            "norm_violated": stats["violated"] / count,
+            **losses,  # each [A]
+        }
+        return runner._replace(update=runner.update + 1), metrics
+
+    def train_chunk(self, runner: MultiRunner, num_updates: int):
+        return jax.lax.scan(self.update, runner, None, num_updates)
+
+    def train(self, key: jax.Array):
+        return self.train_chunk(self.init(key), self.config.num_updates)
+
+
+@partial(jax.jit, static_argnums=(0, 2))
+def train_chunk_vmapped(trainer: IPPO, runners: MultiRunner, num_updates: int):
+    """``num_updates`` updates of every trial at once (a leading seed axis on ``runners``)."""
+    return jax.vmap(lambda r: trainer.train_chunk(r, num_updates))(runners)
+
+
+@partial(jax.jit, static_argnums=0)
+def init_vmapped(trainer: IPPO, keys: jax.Array) -> MultiRunner:
+    return jax.vmap(trainer.init)(keys)
+
+
+def train_seeds(config: TrainConfig, env, env_params, seeds: int, chunks: int = 10,
+                reset_ratio: int = 1, shared: bool = False
+                ) -> tuple[MultiRunner, dict[str, np.ndarray]]:
+    """Every seed at once; metrics ``[chunks, seeds, ...]``: per chunk of updates, the
+    episodes finished and every other metric averaged over the chunk's episodes."""
+    trainer = IPPO(config, env, env_params, reset_ratio, shared)
+    keys = jax.random.split(jax.random.key(config.seed), seeds)
+    runners = init_vmapped(trainer, keys)
+    per_chunk = max(1, config.num_updates // chunks)
+    rows: list[dict[str, np.ndarray]] = []
+    for _ in range(max(1, config.num_updates // per_chunk)):
+        runners, metrics = train_chunk_vmapped(trainer, runners, per_chunk)
+        # the chunk's updates pooled by episodes, so one update's few episodes do not dominate
+        weights = np.asarray(metrics["episodes"])  # [S, U]
+        rows.append({k: weights.sum(1) if k == "episodes" else _pooled(np.asarray(v), weights)
+                     for k, v in metrics.items()})
+    return runners, {k: np.stack([r[k] for r in rows]) for k in rows[0]}
+
+
+def _pooled(values: np.ndarray, episodes: np.ndarray) -> np.ndarray:
+    """Mean over a chunk's updates (axis 1), weighted by the episodes each one finished."""
+    w = episodes.reshape(episodes.shape + (1,) * (values.ndim - 2))
+    total = np.maximum(w.sum(axis=1), 1e-9)
+    return (values * w).sum(axis=1) / total if values.ndim >= 2 else values
+
+
+def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items: int = 13,
+             reward: str = "transitions", max_steps: int = 2000, plan: int = 8,
+             config: TrainConfig | None = None) -> dict[str, Any]:
+    """Experiment 5: buyer and seller trained in parallel (abstract view, shaping).
+
+    Writes ``out/curves.json`` (per chunk: env steps; per seed and agent: episode return;
+    per seed: joint adherence rate and episode length), ``out/summary.json`` and, with
+    matplotlib, ``out/exp5.png`` (mean with a band and the best seed, per agent). The
+    summary sets the final episode length against a lower bound: the mean over ``plan``
+    random starts of the buyer's optimum alone (:mod:`normrl.envs.market.planner`).
+    """
+    from normrl.envs.market import make_market
+    from normrl.train.config import with_preset
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    # ``reward`` only picks the family of the default config; a given config keeps its own
+    base = config or with_preset(TrainConfig(  # type: ignore[arg-type]
+        env="Market-v0", institution="market", view="abstract", reward=reward))
+    config = dataclasses.replace(base, total_steps=steps, seeds=seeds, max_steps=max_steps,
+                                 env="Market-v0").validate()
+    env, params = make_market(institution=config.institution, items=items, view=config.view,
+                              reward=config.reward, max_steps=max_steps)
+    _, metrics = train_seeds(config, env, params, seeds)
+    chunks = metrics["episode_return"].shape[0]
+    per_chunk = max(1, config.num_updates // 10)
+    env_steps = [(i + 1) * per_chunk * config.batch_size for i in range(chunks)]
+    curves = {"env_steps": env_steps, "agents": list(env.agents),
+              "episode_return": metrics["episode_return"].tolist(),  # [C, S, A]
+              "adherence_rate": metrics["adherence_rate"].tolist(),  # [C, S]
+              "episode_length": metrics["episode_length"].tolist()}
+    (out / "curves.json").write_text(json.dumps(curves))
+    final = {"final_adherence_rate": float(metrics["adherence_rate"][-1].mean()),
+             "final_episode_length": float(metrics["episode_length"][-1].mean()),
+             "final_return": dict(zip(env.agents, metrics["episode_return"][-1].mean(0).tolist())),
+             "config": config.to_json(), "items": items}
+    if plan > 0:
+        bound = _buyer_alone_bound(env, params, plan, max_steps)
+        final["buyer_alone_optimum"] = bound
+        final["length_over_bound"] = final["final_episode_length"] / bound
+    (out / "summary.json").write_text(json.dumps(final, indent=2))
+    _plot(out / "exp5.png", env_steps, metrics["episode_return"], env.agents)
+    return final
+
+
+def _buyer_alone_bound(env, params, starts: int, max_steps: int) -> float:
+    from normrl.envs.market.planner import buyer_alone_plan
+
+    lengths = []
+    for i in range(starts):  # a handful of planner calls, outside any compiled loop
+        _, state = env.jit_reset(jax.random.key(10_000 + i), params)
+        lengths.append(len(buyer_alone_plan(env, state, max_steps)))
+    return float(np.mean(lengths))
+
+
+def _plot(path: Path, env_steps: list[int], returns: np.ndarray, agents: tuple[str, ...]) -> None:
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:  # plotting is an optional extra
+        return
+    fig, (mean_ax, best_ax) = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    best = int(np.argmax(returns[-1].sum(-1)))
+    for a, name in enumerate(agents):
+        r = returns[:, :, a]
+        mean, std = r.mean(1), r.std(1)
+        mean_ax.plot(env_steps, mean, label=name)
+        mean_ax.fill_between(env_steps, mean - std, mean + std, alpha=0.25)
+        best_ax.plot(env_steps, r[:, best], label=name)
+    mean_ax.set(title=f"mean ± std over {returns.shape[1]} seeds", xlabel="env steps",
+                ylabel="episode return")
+    best_ax.set(title=f"best seed ({best})", xlabel="env steps")
+    mean_ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
