@@ -48,6 +48,20 @@ def stack_groundings(masks: Sequence[GroundingMasks]) -> GroundingMasks:
                             for f in GroundingMasks._fields))
 
 
+def grounding_candidates(env: Environment, groundings, weights=None):
+    """``(stacked masks, log-weights)`` of the candidate groundings an episode is drawn from;
+    ``groundings`` is one Grounding, several, or None for the env's default."""
+    from normrl.grounding import Grounding
+
+    if groundings is None:
+        groundings = env.default_grounding()
+    if isinstance(groundings, Grounding):
+        groundings = [groundings]
+    masks = stack_groundings([g.masks(env.institution, env.domain) for g in groundings])
+    w = np.ones(len(groundings)) if weights is None else np.asarray(weights, dtype=float)
+    return masks, jnp.asarray(np.log(w / w.sum()), jnp.float32)
+
+
 def sample_grounding(key: jax.Array, groundings: GroundingMasks,
                      logits: jax.Array) -> GroundingMasks:
     """One grounding from the stacked candidates, drawn with ``softmax(logits)``."""

@@ -46,7 +46,7 @@ import numpy as np
 
 from normrl.domain import Domain
 from normrl.envs import views
-from normrl.envs.base import Environment, norm_info, sample_grounding, stack_groundings
+from normrl.envs.base import Environment, grounding_candidates, norm_info, sample_grounding
 from normrl.envs.lattice import cast_rays, chebyshev
 from normrl.envs.market.generator import LAYOUTS, Layout, sample_market
 from normrl.envs.market.types import (
@@ -176,14 +176,9 @@ class MarketEnv(Environment[MarketState, MarketParams]):
                     weights: Sequence[float] | None = None, reward_family: str = "adherence",
                     max_steps: int = 2000, transfer_range: int = 2, accept_range: int = 2,
                     near_radius: int = 2) -> MarketParams:
-        if groundings is None:
-            groundings = self.default_grounding()
-        if isinstance(groundings, Grounding):
-            groundings = [groundings]
-        masks = stack_groundings([g.masks(self.institution, self.domain) for g in groundings])
-        w = np.ones(len(groundings)) if weights is None else np.asarray(weights, dtype=float)
+        masks, logits = grounding_candidates(self, groundings, weights)
         return MarketParams(
-            groundings=masks, grounding_logits=jnp.asarray(np.log(w / w.sum()), jnp.float32),
+            groundings=masks, grounding_logits=logits,
             reward=RewardParams.for_family(reward_family, self.monitor.num_norms),
             max_steps=jnp.int32(max_steps), transfer_range=jnp.int32(transfer_range),
             accept_range=jnp.int32(accept_range), near_radius=jnp.int32(near_radius))
