@@ -72,9 +72,14 @@ class TrainResult:
     trainer: Any
 
 
-def steps_to_threshold(rows: list[dict], seed: int, threshold: float = 0.9) -> int | None:
+def steps_to_threshold(rows: list[dict], seed: int, min_episodes: float,
+                       threshold: float = 0.9) -> int | None:
+    """The first logged env step with adherence ≥ threshold over at least ``min_episodes``
+    finished episodes: early rows hold only the episodes that ended early, which under the
+    adherence reward are the adherent ones, so a row of a handful of episodes reads high."""
     for row in rows:
-        if row["seed"] == seed and row["adherence_rate"] >= threshold:
+        if (row["seed"] == seed and row["episodes"] >= min_episodes
+                and row["adherence_rate"] >= threshold):
             return int(row["env_steps"])
     return None
 
@@ -168,7 +173,8 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
     wall = previous_wall + time.perf_counter() - start
     summary = {
         "final_adherence": [last[s]["adherence_rate"] for s in range(config.seeds)],
-        "steps_to_90": [steps_to_threshold(rows, s) for s in range(config.seeds)],
+        "steps_to_90": [steps_to_threshold(rows, s, config.num_envs)
+                        for s in range(config.seeds)],
         "final_episode_length": [last[s]["episode_length"] for s in range(config.seeds)],
         # after compilation (None when the whole run was the first, compiling, chunk)
         "env_steps_per_second": (timed_steps / timed_seconds) if timed_seconds else None,

@@ -1,0 +1,234 @@
+"""``OUT/REPORT.md``: the paper's summary table and ours side by side, one row per setting
+with its numbers, and a figure per experiment, all read back from what ``OUT`` holds (so a
+report can be rewritten at any time, and settings not run yet show as such)."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from normrl.experiments.curves import final, steps_to, trial_curves
+from normrl.experiments.table import (EXPERIMENTS, SETTINGS, SUMMARY_COLUMNS, SUMMARY_ROWS,
+                                      Setting, Training)
+
+SUCCESS_ADHERENCE = 0.9
+CRITERION = (
+    f"A trial succeeds when its final policy, evaluated on fresh seeded episodes with actions "
+    f"sampled as in training, adheres in at least {SUCCESS_ADHERENCE:.0%} of them (zero-shot "
+    "settings evaluate the source's policies unchanged in the new grounding or domain). A "
+    "setting is a **Success** when at least half of its trials succeed, else **Failed**; k/n "
+    "counts the successful trials. The paper's verdicts are read from its text and summary "
+    "table (semantics.md §7); 'agrees' compares the two. *Steps to 90%* and *final training "
+    "adherence* use the training adherence rate pooled over the trailing logged rows that "
+    "finish at least num_envs episodes, and only from num_envs x max_steps steps on: before "
+    "that, the only finished episodes are those that ended early, which with the adherence "
+    "reward are the adherent ones, so the logged rate (and the early part of the adherence "
+    "curves in the figures) is biased towards 1. Episode length / optimum: mean over "
+    "adherent evaluation episodes that the exact planner solved of length / shortest "
+    "adherent length.")
+
+
+@dataclass(frozen=True)
+class Result:
+    setting: Setting
+    summary: dict[str, Any] | None
+    evaluation: dict[str, Any] | None
+    curves: list[list[dict[str, float]]]
+    """Per trial, the pooled training adherence (:mod:`normrl.experiments.curves`)."""
+
+    @property
+    def successes(self) -> tuple[int, int] | None:
+        if self.evaluation is None:
+            return None
+        trials = self.evaluation["evaluation"]["trials"]
+        return sum(t["adherence_rate"] >= SUCCESS_ADHERENCE for t in trials), len(trials)
+
+    @property
+    def success(self) -> bool | None:
+        counts = self.successes
+        return None if counts is None else 2 * counts[0] >= counts[1]
+
+    def verdict(self) -> str:
+        counts = self.successes
+        if counts is None:
+            return "not run"
+        return f"{'Success' if self.success else 'Failed'} ({counts[0]}/{counts[1]})"
+
+
+def _read(path: Path) -> dict[str, Any] | None:
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def load_results(out: Path) -> dict[str, Result]:
+    results = {}
+    for s in SETTINGS:
+        summary = _read(out / s.name / "summary.json")
+        curves = trial_curves(out / s.name, summary) if summary else []
+        results[s.name] = Result(s, summary, _read(out / s.name / "evaluation.json"), curves)
+    return results
+
+
+def _millions(steps: float) -> str:
+    if steps >= 1e6:
+        return f"{steps / 1e6:.2f}M"
+    return f"{steps / 1e3:.0f}k" if steps >= 1e3 else f"{steps:.0f}"
+
+
+def _steps_to_90(result: Result) -> str:
+    if result.summary is None:
+        return "-"
+    reached_all = [steps_to(c, 0.9) for c in result.curves]
+    reached = [s for s in reached_all if s is not None]
+    if not reached:
+        return f"never (0/{len(reached_all)})"
+    return f"{_millions(statistics.median(reached))} median ({len(reached)}/{len(reached_all)})"
+
+
+def _spread(values: list[float]) -> str:
+    if not values:
+        return "-"
+    if len(values) == 1:
+        return f"{values[0]:.2f}"
+    return f"{statistics.mean(values):.2f} ({min(values):.2f}-{max(values):.2f})"
+
+
+def _length_ratio(result: Result) -> str:
+    if result.evaluation is None:
+        return "-"
+    evaluation = result.evaluation["evaluation"]
+    ratios = [t["length_ratio"] for t in evaluation["trials"] if t["length_ratio"] is not None]
+    if not ratios:
+        return "no adherent planned episode"
+    optimum = evaluation["mean_optimal_length"]
+    return f"{_spread(ratios)} x (optimum {optimum:.1f} steps)"
+
+
+def _agrees(result: Result) -> str:
+    if result.setting.paper.success is None or result.success is None:
+        return "n/a" if result.setting.paper.success is None else "-"
+    return "yes" if result.setting.paper.success == result.success else "**no**"
+
+
+def _summary_table(results: dict[str, Result]) -> list[str]:
+    lines = ["| | " + " | ".join(c.capitalize().replace("Exp", "Exp ") for c in SUMMARY_COLUMNS)
+             + " |", "|---" * (len(SUMMARY_COLUMNS) + 1) + "|"]
+    for row, cells in SUMMARY_ROWS:
+        entries = []
+        for column in SUMMARY_COLUMNS:
+            if column not in cells:
+                entries.append("-")
+                continue
+            paper, names = cells[column]
+            ours = "; ".join(f"{n}: {results[n].verdict()}" for n in names) or "not run (Exp 5 "\
+                "is multi-agent, another issue)"
+            entries.append(f"paper: {paper}<br>ours: {ours}")
+        lines.append(f"| {row} | " + " | ".join(entries) + " |")
+    return lines
+
+
+def _settings_table(results: dict[str, Result]) -> list[str]:
+    header = ("| setting | what | paper found | paper | ours | agrees | steps to 90% (trials) | "
+              "final training adherence | evaluated adherence | episode length / optimum |")
+    lines = [header, "|---" * 10 + "|"]
+    for result in results.values():
+        s = result.setting
+        trained = [f for f in map(final, result.curves) if f is not None]
+        evaluated = ([t["adherence_rate"] for t in result.evaluation["evaluation"]["trials"]]
+                     if result.evaluation else [])
+        paper = {True: "Success", False: "Failed", None: "-"}[s.paper.success]
+        lines.append(f"| {s.name} | {s.label} | {s.paper.text} | {paper} | {result.verdict()} | "
+                     f"{_agrees(result)} | {_steps_to_90(result)} | {_spread(trained)} | "
+                     f"{_spread(evaluated)} | {_length_ratio(result)} |")
+    return lines
+
+
+def _figures(out: Path, results: dict[str, Result]) -> dict[str, Path]:
+    from normrl.plots import plot_runs
+
+    figures = {}
+    (out / "figures").mkdir(exist_ok=True)
+    for experiment in EXPERIMENTS:
+        runs = {}
+        for name in experiment.plotted:
+            summary = results[name].summary
+            if summary is not None:
+                rows = [r for c in trial_curves(out / name, summary, unbiased=False) for r in c]
+                if rows:
+                    runs[name] = rows
+        if runs:
+            figures[experiment.name] = plot_runs(runs, out / "figures" / f"{experiment.name}.png",
+                                                 experiment.title)
+    return figures
+
+
+def _targets(results: dict[str, Result]) -> list[str]:
+    """Issue 4's target for Exp 4 B abstract: >= 99% adherence within 1M steps in every
+    trial, with episodes at most 1.2 x the optimum."""
+    result = results["exp4-B-abstract"]
+    if result.summary is None:
+        return ["- exp4-B-abstract: not run"]
+    reached = [steps_to(c, 0.99) for c in result.curves]
+    within = sum(r is not None and r <= 1_000_000 for r in reached)
+    shown = ", ".join("never" if r is None else _millions(r) for r in reached)
+    return [(f"- exp4-B-abstract reaches 99% training adherence within 1M steps in {within}/"
+             f"{len(reached)} trials (target: all; steps per trial: {shown}); episode "
+             f"length / optimum {_length_ratio(result)} (target <= 1.2).")]
+
+
+def _budget_lines(out: Path, results: dict[str, Result]) -> list[str]:
+    session = _read(out / "reproduce.json") or {"sessions": []}
+    sessions = session["sessions"]
+    trained = [r.summary for r in results.values() if r.summary is not None]
+    lines = []
+    if sessions:
+        budget = sessions[-1]["budget"]
+        steps = budget["steps"] or "the paper's (4M; 200k fine-tuning for exp3-B2)"
+        lines.append(f"Budget (last run): preset `{budget['preset']}`, {budget['seeds']} seeds "
+                     f"per setting, steps per trial: {steps}; evaluation: {budget['episodes']} "
+                     f"episodes per trial, {'greedy' if budget['greedy'] else 'sampled'} "
+                     f"actions, planner on {budget['plan']} episodes per setting.")
+        wall = sum(s["wall_seconds"] for s in sessions)
+        lines.append(f"Wall time: {wall / 60:.1f} min over {len(sessions)} reproduce "
+                     f"invocation(s) (training {sum(s['wall_seconds'] for s in trained) / 60:.1f}"
+                     " min of it).")
+    rates = [s["env_steps_per_second"] for s in trained if s.get("env_steps_per_second")]
+    if rates:
+        lines.append(f"Training throughput: {min(rates):,.0f}-{max(rates):,.0f} env-steps/s "
+                     "per setting (all seeds together, after compilation).")
+    return lines
+
+
+def write_report(out: str | Path) -> Path:
+    out = Path(out)
+    results = load_results(out)
+    figures = _figures(out, results)
+    lines = ["# normrl reproduce: the paper's experiments", ""]
+    lines += _budget_lines(out, results) + ["", "## Criterion", "", CRITERION, "",
+                                            "## Summary of results (paper's table vs ours)", ""]
+    lines += _summary_table(results) + ["", "## Settings", ""] + _settings_table(results)
+    lines += ["", "## Target of issue 4", ""] + _targets(results)
+    for experiment in EXPERIMENTS:
+        lines += ["", f"## {experiment.title}", "", experiment.description, ""]
+        for name in experiment.settings:
+            s = results[name].setting
+            if isinstance(s, Training):
+                kind = (f"fine-tunes {s.init_from}'s policy" if s.init_from else "trains")
+                kind += f"; {s.view} view, {s.reward} reward"
+            else:
+                kind = f"evaluates {s.source}'s policy unchanged"
+            lines.append(f"- `{name}` ({kind}; {s.env}, institution {s.institution}"
+                         f"{', Goods ' + '/'.join(s.goods) if s.goods else ''}): "
+                         f"{results[name].verdict()}. Paper: {s.paper.text}.")
+        if experiment.name in figures:
+            lines += ["", f"![{experiment.title}](figures/{experiment.name}.png)", "",
+                      ("Training curves pooled over at least num_envs finished episodes per "
+                       "point; until num_envs x max_steps steps the adherence rate is biased "
+                       "towards 1 (only early-ending episodes have finished).")]
+    path = out / "REPORT.md"
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
+    return path

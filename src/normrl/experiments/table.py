@@ -1,0 +1,208 @@
+"""The paper's experiments as data (semantics.md §7, issue 4): what each setting trains or
+evaluates, with what budget, and what the paper found.
+
+Two kinds of setting: a :class:`Training` runs PPO into ``OUT/<name>/`` (then its final
+policy is evaluated in its own environment); a :class:`ZeroShot` only evaluates the final
+policy of another (training) setting somewhere else: a new grounding or another domain.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal, TypeAlias
+
+View = Literal["standard", "abstract"]
+Reward = Literal["adherence", "transitions", "stop_after_violation", "restart_after_violation"]
+
+PAPER_STEPS = 4_000_000  # "up to 4M steps" per trial (semantics.md §7)
+FINE_TUNE_STEPS = 200_000  # Exp 3 B2
+
+# The 13 item types of Store-v0. The 'beyond' setting grounds Goods to a subset in training
+# and evaluates on the rest; drill is held out so that Exp 3 A's item is unseen there too.
+STORE_ITEMS = ("battery", "drill", "ax", "screwdriver", "hammer", "wrench", "pliers", "tape",
+               "glue", "nails", "ladder", "rope", "flashlight")
+SEEN_ITEMS = ("battery", "ax", "screwdriver", "hammer", "wrench", "pliers", "tape", "glue",
+              "nails")
+HELD_OUT_ITEMS = tuple(item for item in STORE_ITEMS if item not in SEEN_ITEMS)
+
+
+@dataclass(frozen=True)
+class Finding:
+    """What the paper reports for a setting; ``success`` is None where it has no verdict."""
+    text: str
+    success: bool | None
+
+
+@dataclass(frozen=True)
+class Training:
+    name: str
+    experiment: str
+    label: str
+    env: str
+    institution: str
+    view: View
+    reward: Reward
+    paper: Finding
+    goods: tuple[str, ...] = ()
+    steps: int = PAPER_STEPS
+    fixed_steps: bool = False
+    """The step count is part of the setting (B2's 200k fine-tuning): --steps only caps it."""
+    init_from: str = ""
+    """Name of the setting whose final policy this one starts from ('' for scratch)."""
+
+    def budget(self, steps: int | None) -> int:
+        if steps is None:
+            return self.steps
+        return min(self.steps, steps) if self.fixed_steps else steps
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        return (self.init_from,) if self.init_from else ()
+
+
+@dataclass(frozen=True)
+class ZeroShot:
+    name: str
+    experiment: str
+    label: str
+    source: str
+    """The training setting whose final policy is evaluated, unchanged."""
+    env: str
+    institution: str
+    paper: Finding
+    goods: tuple[str, ...] = ()
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        return (self.source,)
+
+
+Setting: TypeAlias = "Training | ZeroShot"
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    title: str
+    settings: tuple[str, ...]
+    plotted: tuple[str, ...]
+    """Training settings drawn in the experiment's figure (the paper's curves)."""
+    description: str
+
+
+def _store(name: str, experiment: str, label: str, view: View, reward: Reward, paper: Finding,
+           env: str = "Store-v0", institution: str = "store-basic", **extra) -> Training:
+    return Training(name, experiment, label, env, institution, view, reward, paper, **extra)
+
+
+_EXP4 = Finding("all improve on Exp 2; abstract + B best; 4M steps not enough for every trial",
+                True)
+
+SETTINGS: tuple[Setting, ...] = (
+    _store("exp1", "exp1", "standard, adherence", "standard", "adherence",
+           Finding("learns; best of 10 trials near optimal", True), env="Store3-v0"),
+    _store("exp2-standard", "exp2", "standard, adherence", "standard", "adherence",
+           Finding("fails in almost all of 10 trials (1 succeeds)", False)),
+    _store("exp2-abstract", "exp2", "abstract, adherence", "abstract", "adherence",
+           Finding("converges to near optimal in almost all of 10 trials", True)),
+    ZeroShot("exp3-A", "exp3", "A: Goods = drill, zero-shot", "exp2-abstract", "Store-v0",
+             "store-basic", Finding("works: Robby buys the drill instead of the battery", True),
+             goods=("drill",)),
+    ZeroShot("exp3-B1", "exp3", "B1: factory yard, direct transfer", "exp2-abstract",
+             "FactoryYard-v0", "store-basic",
+             Finding("mostly works: lifts box1 and reaches the hatch in most episodes", True)),
+    _store("exp3-B2", "exp3", "B2: transfer + 200k fine-tuning", "abstract", "adherence",
+           Finding("no better than B1 (reward declines a little)", True), env="FactoryYard-v0",
+           steps=FINE_TUNE_STEPS, fixed_steps=True, init_from="exp2-abstract"),
+    _store("exp3-B3", "exp3", "B3: factory yard from scratch", "abstract", "adherence",
+           Finding("fails: nothing significant in 4M steps", False), env="FactoryYard-v0"),
+    _store("exp4-A-standard", "exp4", "A stop_after_violation, standard", "standard",
+           "stop_after_violation", _EXP4, institution="store"),
+    _store("exp4-A-abstract", "exp4", "A stop_after_violation, abstract", "abstract",
+           "stop_after_violation", _EXP4, institution="store"),
+    _store("exp4-B-standard", "exp4", "B restart_after_violation, standard", "standard",
+           "restart_after_violation", _EXP4, institution="store"),
+    _store("exp4-B-abstract", "exp4", "B restart_after_violation, abstract", "abstract",
+           "restart_after_violation", _EXP4, institution="store"),
+    # beyond the paper: shaping B (so learning itself is not what is tested), 3 norms
+    _store("beyond-random", "beyond", f"Goods drawn from {len(SEEN_ITEMS)} items", "abstract",
+           "restart_after_violation", Finding("not in the paper", None), goods=SEEN_ITEMS),
+    _store("beyond-single", "beyond", "Goods = battery (control)", "abstract",
+           "restart_after_violation", Finding("not in the paper", None), goods=("battery",)),
+    ZeroShot("beyond-random-heldout", "beyond", "random grounding on unseen items",
+             "beyond-random", "Store-v0", "store-basic", Finding("not in the paper", None),
+             goods=HELD_OUT_ITEMS),
+    ZeroShot("beyond-single-heldout", "beyond", "single grounding on unseen items",
+             "beyond-single", "Store-v0", "store-basic", Finding("not in the paper", None),
+             goods=HELD_OUT_ITEMS),
+)
+
+EXPERIMENTS: tuple[Experiment, ...] = (
+    Experiment("exp1", "Experiment 1: proof of concept", ("exp1",), ("exp1",),
+               "3-item store, standard view, adherence reward only (Goods = battery)."),
+    Experiment("exp2", "Experiment 2: learning abstract policies",
+               ("exp2-standard", "exp2-abstract"), ("exp2-standard", "exp2-abstract"),
+               "13-item store, adherence reward only, standard vs abstract view."),
+    Experiment("exp3", "Experiment 3: transfer of learning",
+               ("exp3-A", "exp3-B1", "exp3-B2", "exp3-B3"), ("exp3-B2", "exp3-B3"),
+               "The Exp 2 abstract policy re-grounded (A: Goods = drill) and moved to the "
+               "factory yard (B1 as is, B2 after 200k steps of fine-tuning), against B3 "
+               "trained in the factory yard from scratch."),
+    Experiment("exp4", "Experiment 4: normative feedback",
+               ("exp4-A-standard", "exp4-A-abstract", "exp4-B-standard", "exp4-B-abstract"),
+               ("exp4-A-standard", "exp4-A-abstract", "exp4-B-standard", "exp4-B-abstract"),
+               "13-item store with the 5-norm institution (adds the Exit norms); shaping A "
+               "(stop_after_violation) and B (restart_after_violation), standard and abstract."),
+    Experiment("beyond", "Beyond the paper: randomised grounding",
+               ("beyond-random", "beyond-single", "beyond-random-heldout",
+                "beyond-single-heldout"), ("beyond-random", "beyond-single"),
+               f"Abstract training with Goods drawn per episode from {', '.join(SEEN_ITEMS)}, "
+               f"evaluated zero-shot on {', '.join(HELD_OUT_ITEMS)} (never grounded in "
+               "training), against a policy trained on the battery alone."),
+)
+
+# The paper's "Summary of Results" table: (row, {column: (paper's entry, our settings)}).
+SUMMARY_COLUMNS = ("exp1", "exp2", "exp3", "exp4", "exp5", "beyond")
+SUMMARY_ROWS: tuple[tuple[str, dict[str, tuple[str, tuple[str, ...]]]], ...] = (
+    ("Standard learning", {"exp1": ("Success", ("exp1",)),
+                           "exp2": ("Failed", ("exp2-standard",))}),
+    ("Standard learning (shaping)", {"exp4": ("Success (needs more data)",
+                                              ("exp4-A-standard", "exp4-B-standard"))}),
+    ("Abstract learning", {"exp2": ("Success", ("exp2-abstract",)),
+                           "exp3": ("Failed (learning), Success (transfer)",
+                                    ("exp3-B3", "exp3-A", "exp3-B1", "exp3-B2"))}),
+    ("Abstract learning (shaping)", {"exp4": ("Success (best)",
+                                              ("exp4-A-abstract", "exp4-B-abstract")),
+                                     "exp5": ("Success (multiple agents)", ()),
+                                     "beyond": ("-", ("beyond-random-heldout",
+                                                      "beyond-single-heldout"))}),
+)
+
+BY_NAME: dict[str, Setting] = {s.name: s for s in SETTINGS}
+EXPERIMENT_BY_NAME: dict[str, Experiment] = {e.name: e for e in EXPERIMENTS}
+
+
+def closure(names: list[str] | tuple[str, ...]) -> list[Setting]:
+    """The settings named (experiments or settings) plus the ones they depend on, in the
+    table's order (which puts every source before what uses it)."""
+    wanted: set[str] = set()
+    stack = []
+    for name in names:
+        if name == "all":
+            stack += [s.name for s in SETTINGS]
+        elif name in EXPERIMENT_BY_NAME:
+            stack += list(EXPERIMENT_BY_NAME[name].settings)
+        elif name in BY_NAME:
+            stack.append(name)
+        else:
+            from normrl.errors import NormrlError
+
+            choices = ["all", *EXPERIMENT_BY_NAME, *BY_NAME]
+            raise NormrlError(f"unknown experiment or setting '{name}'; expected one of "
+                              f"{', '.join(choices)}")
+    while stack:
+        name = stack.pop()
+        if name not in wanted:
+            wanted.add(name)
+            stack += list(BY_NAME[name].sources)
+    return [s for s in SETTINGS if s.name in wanted]

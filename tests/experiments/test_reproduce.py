@@ -1,0 +1,91 @@
+"""``normrl reproduce`` end to end on a budget smaller than --quick: it writes summaries,
+evaluations, figures and REPORT.md, and a second run picks up only what is missing."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from normrl.errors import NormrlError
+from normrl.experiments.report import write_report
+from normrl.experiments.runner import Budget, Done, reproduce
+
+# tiny networks, few environments, 100-step episodes: one compile dominates each setting
+TINY = Budget(preset="fast", seeds=2, steps=2048, episodes=4, plan=2,
+              overrides=(("num_envs", 8), ("num_steps", 32), ("minibatch_size", 128),
+                         ("hidden", (16,)), ("max_steps", 100)))
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory) -> tuple[Path, list[Done]]:
+    out = tmp_path_factory.mktemp("reproduce")
+    return out, reproduce(["exp3-A"], out, TINY, progress=False)
+
+
+@pytest.mark.slow
+def test_first_run_writes_everything(first_run):
+    out, done = first_run
+    assert done == [Done("exp2-abstract", "train"), Done("exp2-abstract", "evaluate"),
+                    Done("exp3-A", "evaluate")]
+    summary = json.loads((out / "exp2-abstract" / "summary.json").read_text())
+    assert len(summary["final_adherence"]) == 2 and summary["config"]["preset"] == "fast"
+    assert summary["config"]["total_steps"] == 2048 and summary["config"]["view"] == "abstract"
+    zero_shot = json.loads((out / "exp3-A" / "evaluation.json").read_text())
+    assert zero_shot["source"] == "exp2-abstract"
+    assert zero_shot["evaluation"]["goods"] == ["drill"]
+    assert len(zero_shot["evaluation"]["trials"]) == 2
+    assert (out / "figures" / "exp2.png").stat().st_size > 1000
+    report = (out / "REPORT.md").read_text()
+    assert "![Experiment 2: learning abstract policies](figures/exp2.png)" in report
+    assert "| exp3-A | A: Goods = drill, zero-shot |" in report
+    assert "| exp4-B-abstract |" in report and "not run" in report
+    assert "## Criterion" in report
+
+
+@pytest.mark.slow
+def test_second_run_redoes_only_what_is_missing(first_run, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(first_run[0], out)
+    (out / "exp2-abstract" / "summary.json").unlink()  # as if killed before the summary
+    done = reproduce(["exp3-A"], out, TINY, progress=False)
+    # resuming a finished run leaves its checkpoint as it was, so the evaluations are kept
+    assert done == [Done("exp2-abstract", "resume"), Done("exp2-abstract", "keep"),
+                    Done("exp3-A", "keep")]
+    assert (out / "exp2-abstract" / "summary.json").exists()
+    sessions = json.loads((out / "reproduce.json").read_text())["sessions"]
+    assert len(sessions) == 2
+    done = reproduce(["exp3-A"], out, TINY, progress=False)
+    assert [d.action for d in done] == ["skip", "keep", "keep"]
+
+
+def test_a_different_budget_is_refused(first_run):
+    out = first_run[0]
+    with pytest.raises(NormrlError, match="holds a run with seeds = 2 but this reproduce asks "
+                                          "for 3"):
+        reproduce(["exp2-abstract"], out, Budget(**{**TINY.__dict__, "seeds": 3}))
+
+
+def test_report_verdicts(tmp_path):
+    (tmp_path / "exp1").mkdir()
+    (tmp_path / "exp1" / "summary.json").write_text(json.dumps(
+        {"config": {"num_envs": 2, "max_steps": 10, "seeds": 2}}))
+    # (seed, env_steps, adherence, episodes): the rows before 2 x 10 steps are biased (only
+    # early-ending episodes have finished) and skipped; rates pool over >= 2 episodes
+    rows = [(0, 10, 1.0, 1), (1, 10, 1.0, 1), (0, 20, 0.5, 2), (1, 20, 0.0, 2),
+            (0, 30, 1.0, 1), (1, 30, 1.0, 1), (0, 40, 1.0, 1), (1, 40, 0.0, 1)]
+    (tmp_path / "exp1" / "metrics.csv").write_text(
+        "seed,env_steps,episode_return,adherence_rate,episodes\n"
+        + "".join(f"{s},{t},{a},{a},{e}\n" for s, t, a, e in rows))
+    trials = [{"adherence_rate": a, "mean_length": 20.0, "length_ratio": r,
+               "norm_violation_rate": [0.0, 0.0, 0.0]} for a, r in ((0.97, 1.5), (0.1, None))]
+    (tmp_path / "exp1" / "evaluation.json").write_text(json.dumps(
+        {"evaluation": {"trials": trials, "mean_optimal_length": 12.0}}))
+    report = write_report(tmp_path).read_text()
+    row = next(line for line in report.splitlines() if line.startswith("| exp1 |"))
+    # seed 0 pools to 0.5, (0.5 + 1) / 3, then 1.0 at step 40; seed 1 ends at 0.5
+    assert "| Success | Success (1/2) | yes | 40 median (1/2) | 0.75 (0.50-1.00) |" in row
+    assert "1.50 x (optimum 12.0 steps)" in row
+    assert (tmp_path / "figures" / "exp1.png").exists()

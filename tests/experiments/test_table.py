@@ -1,0 +1,117 @@
+"""The experiment table is well-formed: names, dependencies, layouts, the summary table."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from normrl.errors import NormrlError
+from normrl.experiments.cli import add_reproduce_parser, budget_from_args
+from normrl.experiments.runner import QUICK, Budget
+from normrl.experiments.table import (BY_NAME, EXPERIMENTS, FINE_TUNE_STEPS, HELD_OUT_ITEMS,
+                                      PAPER_STEPS, SEEN_ITEMS, SETTINGS, STORE_ITEMS,
+                                      SUMMARY_COLUMNS, SUMMARY_ROWS, Training, ZeroShot,
+                                      closure)
+
+
+def test_names_are_unique_and_sources_come_first():
+    names = [s.name for s in SETTINGS]
+    assert len(names) == len(set(names))
+    for index, setting in enumerate(SETTINGS):
+        for source in setting.sources:
+            assert isinstance(BY_NAME[source], Training)
+            assert names.index(source) < index
+
+
+def test_experiments_cover_the_paper():
+    assert [e.name for e in EXPERIMENTS] == ["exp1", "exp2", "exp3", "exp4", "beyond"]
+    for experiment in EXPERIMENTS:
+        assert all(BY_NAME[n].experiment == experiment.name for n in experiment.settings)
+        assert set(experiment.plotted) <= set(experiment.settings)
+        assert all(isinstance(BY_NAME[n], Training) for n in experiment.plotted)
+    assert {s.name for s in SETTINGS} == {n for e in EXPERIMENTS for n in e.settings}
+    exp4 = [BY_NAME[n] for n in EXPERIMENTS[3].settings]
+    assert {(s.view, s.reward) for s in exp4} == {
+        (v, r) for v in ("standard", "abstract")
+        for r in ("stop_after_violation", "restart_after_violation")}
+    assert all(s.institution == "store" and s.env == "Store-v0" for s in exp4)
+
+
+def test_exp3_transfers_the_exp2_abstract_policy():
+    assert BY_NAME["exp3-A"].source == "exp2-abstract" and BY_NAME["exp3-A"].goods == ("drill",)
+    assert BY_NAME["exp3-B1"].env == "FactoryYard-v0"
+    b2, b3 = BY_NAME["exp3-B2"], BY_NAME["exp3-B3"]
+    assert b2.init_from == "exp2-abstract" and not b3.init_from
+    assert b2.budget(None) == FINE_TUNE_STEPS and b2.budget(50_000) == 50_000
+    assert b2.budget(10**7) == FINE_TUNE_STEPS  # --steps caps the fine-tuning, never extends it
+    assert b3.budget(None) == PAPER_STEPS and b3.budget(123) == 123
+
+
+def test_beyond_holds_items_out():
+    assert set(SEEN_ITEMS) | set(HELD_OUT_ITEMS) == set(STORE_ITEMS)
+    assert not set(SEEN_ITEMS) & set(HELD_OUT_ITEMS)
+    assert BY_NAME["beyond-random"].goods == SEEN_ITEMS
+    assert BY_NAME["beyond-random-heldout"].goods == HELD_OUT_ITEMS
+
+
+def test_summary_table_names_known_settings():
+    for _, cells in SUMMARY_ROWS:
+        assert set(cells) <= set(SUMMARY_COLUMNS)
+        for _, names in cells.values():
+            assert set(names) <= set(BY_NAME)
+
+
+def test_every_setting_builds_and_transfers_fit_their_source():
+    from normrl.envs.registry import make
+
+    def layout(setting, env, institution, goods):
+        source = BY_NAME[setting.source] if isinstance(setting, ZeroShot) else setting
+        built, _ = make(env, institution=institution, view=source.view, reward=source.reward,
+                        goods=list(goods) or None)
+        return built.observation_size, built.num_actions
+
+    for setting in SETTINGS:
+        here = layout(setting, setting.env, setting.institution, setting.goods)
+        for source in setting.sources:
+            s = BY_NAME[source]
+            assert here == layout(s, s.env, s.institution, s.goods), setting.name
+
+
+def test_closure_adds_dependencies_in_order():
+    assert [s.name for s in closure(["exp3-A"])] == ["exp2-abstract", "exp3-A"]
+    assert [s.name for s in closure(["beyond-single-heldout", "exp1"])] == [
+        "exp1", "beyond-single", "beyond-single-heldout"]
+    assert len(closure(["all"])) == len(SETTINGS)
+    with pytest.raises(NormrlError, match="unknown experiment or setting 'exp5'"):
+        closure(["exp5"])
+
+
+def _parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_reproduce_parser(parser.add_subparsers())
+    return parser.parse_args(["reproduce", *argv])
+
+
+def test_cli_budgets():
+    assert _parse().experiments == ["all"]
+    assert budget_from_args(_parse("exp1")) == Budget()
+    assert budget_from_args(_parse("--quick")) == QUICK
+    quick = budget_from_args(_parse("exp2", "exp4", "--quick", "--seeds", "3", "--greedy"))
+    assert (quick.seeds, quick.steps, quick.preset, quick.greedy) == (3, QUICK.steps, "fast", True)
+    assert budget_from_args(_parse("--preset", "fast", "--steps", "300000")).steps == 300_000
+    with pytest.raises(NormrlError, match="--seeds must be at least 1"):
+        budget_from_args(_parse("--seeds", "0"))
+    with pytest.raises(SystemExit):
+        _parse("--preset", "none")
+
+
+def test_the_reproduce_parser_does_not_import_jax():
+    import subprocess
+    import sys
+
+    code = ("import sys; import normrl.experiments.cli, normrl.experiments.report; "
+            "print('jax' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
