@@ -15,7 +15,6 @@ import dataclasses
 import faulthandler
 import json
 import os
-import sys
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -189,6 +188,3 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
     _write_json(out / "summary.json", summary)
     return TrainResult(summary, runners, trainer)
 
-
-def main_resume_hint() -> None:  # pragma: no cover - shown by the CLI on Ctrl-C
-    print("interrupted: continue with normrl train --resume --out DIR", file=sys.stderr)
