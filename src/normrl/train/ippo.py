@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from functools import partial
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -31,7 +30,8 @@ import numpy as np
 from normrl.envs.base import batch_step_autoreset
 from normrl.train.config import TrainConfig
 from normrl.train.networks import actor_critic, init_actor_critic
-from normrl.train.ppo import PPO, Runner, Transition, gae
+# the vmapped entry points only call trainer.init / trainer.train_chunk: they serve IPPO as well
+from normrl.train.ppo import PPO, Runner, Transition, gae, init_vmapped, train_chunk_vmapped
 
 
 class MultiRunner(NamedTuple):
@@ -177,17 +177,6 @@ class IPPO:
 
     def train(self, key: jax.Array):
         return self.train_chunk(self.init(key), self.config.num_updates)
-
-
-@partial(jax.jit, static_argnums=(0, 2))
-def train_chunk_vmapped(trainer: IPPO, runners: MultiRunner, num_updates: int):
-    """``num_updates`` updates of every trial at once (a leading seed axis on ``runners``)."""
-    return jax.vmap(lambda r: trainer.train_chunk(r, num_updates))(runners)
-
-
-@partial(jax.jit, static_argnums=0)
-def init_vmapped(trainer: IPPO, keys: jax.Array) -> MultiRunner:
-    return jax.vmap(trainer.init)(keys)
 
 
 def train_seeds(config: TrainConfig, env, env_params, seeds: int, chunks: int = 10,
