@@ -31,7 +31,8 @@ from normrl.envs.base import batch_step_autoreset
 from normrl.train.config import TrainConfig
 from normrl.train.networks import actor_critic, init_actor_critic
 # the vmapped entry points only call trainer.init / trainer.train_chunk: they serve IPPO as well
-from normrl.train.ppo import PPO, Runner, Transition, gae, init_vmapped, train_chunk_vmapped
+from normrl.train.ppo import (PPO, Runner, Transition, add_ended_episodes, gae, init_vmapped,
+                              train_chunk_vmapped)
 
 
 class MultiRunner(NamedTuple):
@@ -139,16 +140,7 @@ class IPPO:
                                     reward.T, jnp.broadcast_to(done, action.shape))
             ep_return = runner.episode_return + reward
             ep_length = runner.episode_length + 1
-            ended = done.astype(jnp.float32)
-            ns = info["ns"]
-            stats = {
-                "episodes": stats["episodes"] + ended.sum(),
-                "return": stats["return"] + (ep_return * ended[:, None]).sum(0),
-                "length": stats["length"] + (ep_length * ended).sum(),
-                "adherence": stats["adherence"] + (info["adheres"] * ended).sum(),
-                "fulfilled": stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0),
-                "violated": stats["violated"] + ((ns == 2) * ended[:, None]).sum(0),
-            }
+            stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
             runner = runner._replace(env_state=env_state, obs=obs, key=key,
                                      episode_return=jnp.where(done[:, None], 0.0, ep_return),
                                      episode_length=jnp.where(done, 0, ep_length))

@@ -96,16 +96,7 @@ class PPO:
             transition = Transition(runner.obs, action, log_prob, value, reward, done)
             ep_return = runner.episode_return + reward
             ep_length = runner.episode_length + 1
-            ended = done.astype(jnp.float32)
-            ns = info["ns"]
-            stats = {
-                "episodes": stats["episodes"] + ended.sum(),
-                "return": stats["return"] + (ep_return * ended).sum(),
-                "length": stats["length"] + (ep_length * ended).sum(),
-                "adherence": stats["adherence"] + (info["adheres"] * ended).sum(),
-                "fulfilled": stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0),
-                "violated": stats["violated"] + ((ns == 2) * ended[:, None]).sum(0),
-            }
+            stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
             runner = runner._replace(env_state=env_state, obs=obs, key=key,
                                      episode_return=jnp.where(done, 0.0, ep_return),
                                      episode_length=jnp.where(done, 0, ep_length))
@@ -179,6 +170,22 @@ class PPO:
 
     def train(self, key: jax.Array):
         return self.train_chunk(self.init(key), self.config.num_updates)
+
+
+def add_ended_episodes(stats: dict, done, episode_return, episode_length, info) -> dict:
+    """Add the episodes that ended this step to the running sums of an update's metrics.
+    ``episode_return`` is [E] (one agent) or [E, A] (per agent, summed per agent)."""
+    ended = done.astype(jnp.float32)
+    per_env = ended.reshape(ended.shape + (1,) * (episode_return.ndim - 1))
+    ns = info["ns"]
+    return {
+        "episodes": stats["episodes"] + ended.sum(),
+        "return": stats["return"] + (episode_return * per_env).sum(0),
+        "length": stats["length"] + (episode_length * ended).sum(),
+        "adherence": stats["adherence"] + (info["adheres"] * ended).sum(),
+        "fulfilled": stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0),
+        "violated": stats["violated"] + ((ns == 2) * ended[:, None]).sum(0),
+    }
 
 
 def gae(batch: Transition, last_value: jax.Array, gamma: float, lam: float):
