@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import shutil
 import sys
 import time
@@ -21,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
+from normrl._io import write_json_atomic
 from normrl.errors import NormrlError
 from normrl.experiments.table import Setting, Training, ZeroShot, closure
 
@@ -130,8 +130,8 @@ class Reproduce:
             return "resume"
         directory.mkdir(parents=True, exist_ok=True)
         if setting.init_from:
-            _write_json(directory / SOURCE, {"setting": setting.init_from,
-                                             "checkpoint_sha256": self._sha(setting.init_from)})
+            write_json_atomic(directory / SOURCE, {
+                "setting": setting.init_from, "checkpoint_sha256": self._sha(setting.init_from)})
         self.log(f"[{setting.name}] training {config.total_steps:,} steps x {config.seeds} "
                  f"seeds ({config.preset} preset)")
         result = run_training(config, progress=self.progress)
@@ -162,8 +162,8 @@ class Reproduce:
                                      goods=goods, episodes=self.budget.episodes,
                                      greedy=self.budget.greedy, plan=self.budget.plan)
         directory.mkdir(parents=True, exist_ok=True)
-        _write_json(path, {**wanted, "seconds": time.perf_counter() - start,
-                           "evaluation": evaluation.to_json()})
+        write_json_atomic(path, {**wanted, "seconds": time.perf_counter() - start,
+                                 "evaluation": evaluation.to_json()})
         return "evaluate"
 
     def _sha(self, source: str) -> str:
@@ -185,7 +185,7 @@ class Reproduce:
                          "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started)),
                          "wall_seconds": time.time() - started, "completed": completed,
                          "done": [dataclasses.asdict(d) for d in done]})
-        _write_json(path, {"sessions": sessions})
+        write_json_atomic(path, {"sessions": sessions})
 
 
 # fields that may differ between two runs of the same setting (where it is stored)
@@ -200,12 +200,6 @@ def _check_same(config: TrainConfig, stored: dict[str, Any], directory: Path) ->
                 f"{directory} holds a run with {key} = {stored.get(key)!r} but this reproduce "
                 f"asks for {wanted.get(key)!r}; repeat the earlier --preset/--seeds/--steps, or "
                 "choose another --out")
-
-
-def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
 
 
 def reproduce(names: Sequence[str], out: str | Path, budget: Budget = Budget(),

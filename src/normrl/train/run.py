@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import faulthandler
-import json
-import os
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -23,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from normrl._io import write_json_atomic
 from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
 
@@ -56,12 +55,6 @@ def trainer_for(config: TrainConfig):
     """One PPO object per training program: runs that differ only in where they write, which
     seeds they start from or what they start from compile once."""
     return _trainer(dataclasses.replace(config, out="", seed=0, init_from=""))
-
-
-def _write_json(path: Path, data: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
 
 
 @dataclass
@@ -100,7 +93,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
         raise NormrlError(f"{out} already holds a run; pass --resume to continue it or choose "
                           "another --out")
     out.mkdir(parents=True, exist_ok=True)
-    env, env_params = make_env(config)
+    env, _ = make_env(config)
     trainer = trainer_for(config)
     keys = jax.vmap(lambda s: jax.random.PRNGKey(s))(np.arange(config.seeds) + config.seed)
 
@@ -119,7 +112,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
         done_updates, previous_wall = int(header["updates"]), float(header["wall_seconds"])
     norm_names = [str(n) for n in env.institution.norms]
     writer = MetricsWriter(out, norm_names, config.seeds, done_updates if resume else None)
-    _write_json(out / "config.json", config.to_json())
+    write_json_atomic(out / "config.json", config.to_json())
 
     bar = None
     if progress is not False:
@@ -185,6 +178,6 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
         "norms": norm_names,
         "config": config.to_json(),
     }
-    _write_json(out / "summary.json", summary)
+    write_json_atomic(out / "summary.json", summary)
     return TrainResult(summary, runners, trainer)
 
