@@ -2,11 +2,12 @@
 
     python benchmarks/env_throughput.py [--envs 1024 4096] [--steps 200] [--quick]
 
-Steps/s counts environment steps (each one a world step, the monitor's update, the norm
-reward and the observation) of a jitted ``lax.scan`` over ``batch_step_autoreset`` with
-random actions, compilation excluded: with the ``adherence`` reward (random episodes run to
-the time limit) and with ``restart_after_violation`` (random episodes end every few steps, so
-resets dominate), exact (reset_ratio 1) and with optimistic resets (reset_ratio 16). Figures go to docs/benchmarks.md.
+Steps/s is :func:`normrl.bench.envs.env_throughput`: environment steps (each a world step,
+the monitor's update, the norm reward and the observation) of a jitted ``lax.scan`` over
+``batch_step_autoreset`` with random actions, compilation excluded, with the ``adherence``
+reward (random episodes run to the time limit) and with ``restart_after_violation`` (random
+episodes end every few steps, so resets dominate), exact (reset_ratio 1) and with optimistic
+resets (reset_ratio 16). Figures go to docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -18,33 +19,17 @@ import time
 
 import jax
 
-from normrl.envs.base import batch_step_autoreset
+from normrl.bench.envs import env_throughput
 from normrl.envs.registry import ENV_IDS, make
 
 SETUPS = {"Store3-v0": {}, "Store-v0": {}, "Store-v0 (abstract, 5 norms)":
           {"view": "abstract", "institution": "store"}, "FactoryYard-v0": {}}
 
 
-def throughput(env, params, num_envs: int, steps: int, reset_ratio: int = 1) -> float:
-    @jax.jit
-    def run(key):
-        keys = jax.random.split(key, num_envs)
-        _, state = jax.vmap(env.reset, (0, None))(keys, params)
-
-        def body(carry, _):
-            state, key = carry
-            key, k_act, k_step = jax.random.split(key, 3)
-            actions = jax.random.randint(k_act, (num_envs,), 0, env.num_actions)
-            out = batch_step_autoreset(env, k_step, state, actions, params, reset_ratio)
-            return (out[1], key), out[2].sum()
-
-        (state, _), rewards = jax.lax.scan(body, (state, key), None, length=steps)
-        return rewards.sum()
-
-    run(jax.random.key(0)).block_until_ready()  # compile
-    start = time.perf_counter()
-    run(jax.random.key(1)).block_until_ready()
-    return num_envs * steps / (time.perf_counter() - start)
+def throughput(env_id: str, kwargs: dict, num_envs: int, steps: int,
+               reset_ratio: int = 1) -> float:
+    return env_throughput(env_id, num_envs, steps, repeats=1, reset_ratio=reset_ratio,
+                          **kwargs)["steps_per_s"]
 
 
 def main() -> None:
@@ -67,11 +52,11 @@ def main() -> None:
             print(f"{label}: skipped ({error})")
             continue
         for n in args.envs:
-            exact = throughput(env, params, n, args.steps)
+            exact = throughput(name, kwargs, n, args.steps)
             print(f"{label:30s} {n:5d} envs, adherence reward:        {exact:12,.0f} steps/s")
-        _, restart = make(name, reward="restart_after_violation", **kwargs)
+        restart = dict(kwargs, reward="restart_after_violation")
         for ratio in (1, 16):
-            rate = throughput(env, restart, args.envs[-1], args.steps, ratio)
+            rate = throughput(name, restart, args.envs[-1], args.steps, ratio)
             print(f"{label:30s} {args.envs[-1]:5d} envs, restart_after_violation, "
                   f"reset_ratio {ratio:2d}: {rate:12,.0f} steps/s")
         _, state = env.jit_reset(jax.random.key(0), params)

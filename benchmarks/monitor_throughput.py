@@ -27,11 +27,8 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 
 import _common
-
-TARGET = 20e6  # norm-updates per second (issue 2)
 
 
 def main(argv=None) -> int:
@@ -50,90 +47,15 @@ def main(argv=None) -> int:
         flag = f"--xla_force_host_platform_device_count={args.host_devices}"
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
 
-    import jax
-    import numpy as np
-
-    from normrl.semantics.monitor import Monitor
-    from normrl.semantics.reference import evaluate_prefixes
+    from normrl.bench.monitor import throughput
 
     info = _common.machine()
     _common.print_machine(info)
-    setting = _common.store_setting()
-    domain = setting.domain
-    monitor = Monitor(setting.institution)
-    envs, steps, norms = args.envs, args.steps, monitor.num_norms
-    masks = _common.battery_and_drill_masks(setting, envs)
-    frames = _common.random_frames(jax.random.PRNGKey(0), steps, envs, len(domain.agents),
-                                   len(domain.behaviors), len(domain.objects))
-    if args.host_devices > 1:
-        from jax.sharding import Mesh, NamedSharding
-        from jax.sharding import PartitionSpec as P
-
-        if envs % len(jax.devices()):
-            p.error(f"--envs must be a multiple of the {len(jax.devices())} devices")
-        mesh = Mesh(np.array(jax.devices()), ("env",))
-        masks = jax.device_put(masks, NamedSharding(mesh, P("env")))
-        frames = jax.device_put(frames, NamedSharding(mesh, P(None, "env")))
-    frame_bytes = sum(v.nbytes for v in frames.values())
-    print(f"{envs} environments x {norms} norms x {steps} steps "
-          f"({envs * norms * steps / 1e6:.1f}M norm-updates a run; Goods=battery for "
-          f"{envs // 2} environments, Goods=drill for {envs - envs // 2}); frames "
-          f"{frame_bytes / 2**20:.0f} MiB on {len(jax.devices())} {jax.default_backend()} "
-          f"device(s)")
-
-    def rollout(masks, frames):
-        state = jax.vmap(monitor.init)(masks)
-
-        def body(state, frame):
-            state, ns, final = jax.vmap(monitor.step)(state, frame)
-            return state, (ns, final)
-
-        _, (ns, final) = jax.lax.scan(body, state, frames)
-        return ns, final  # [T, E, N]
-
-    def vmap_run(masks, frames):
-        ns, final = jax.vmap(monitor.run, in_axes=(0, 1))(masks, frames)
-        return ns, final  # [E, T, N]
-
-    figures = {"benchmark": "monitor_throughput", "machine": info, "envs": envs,
-               "steps": steps, "norms": norms, "repeats": args.repeats,
-               "host_devices": len(jax.devices()), "target_updates_per_s": TARGET,
-               "layouts": {}}
-    outputs = {}
-    for name, fn in (("rollout", rollout), ("vmap(run)", vmap_run)):
-        start = time.perf_counter()
-        compiled = jax.jit(fn).lower(masks, frames).compile()
-        compile_s = time.perf_counter() - start
-        outputs[name] = jax.block_until_ready(compiled(masks, frames))  # warm-up
-        times = _common.timed(lambda: jax.block_until_ready(compiled(masks, frames)),
-                              args.repeats)
-        med = _common.median(times)
-        rate = envs * norms * steps / med
-        figures["layouts"][name] = {"compile_s": compile_s, "times_s": times, "median_s": med,
-                                    "updates_per_s": rate,
-                                    "env_steps_per_s": envs * steps / med,
-                                    "meets_target": rate >= TARGET}
-        print(f"{name:>10}: compile {compile_s:.2f} s; run median {med * 1e3:.0f} ms "
-              f"(min {min(times) * 1e3:.0f}, max {max(times) * 1e3:.0f}, {args.repeats} runs) "
-              f"-> {rate / 1e6:.0f}M norm-updates/s ({envs * steps / med / 1e6:.1f}M env-steps/s)"
-              f" {'>=' if rate >= TARGET else '<'} target {TARGET / 1e6:.0f}M")
-
-    # the layouts agree, and spot checks against the reference evaluator: one environment
-    # of each grounding, on the first steps
-    ns_r, fin_r = (np.asarray(a) for a in outputs["rollout"])
-    ns_v, fin_v = (np.asarray(a).swapaxes(0, 1) for a in outputs["vmap(run)"])
-    assert (ns_r == ns_v).all() and (fin_r == fin_v).all(), "the two layouts disagree"
-    check_steps = min(steps, 64)
-    for env in (0, envs - 1):
-        env_masks = [np.asarray(m)[env] for m in masks]
-        env_frames = [{cls: np.asarray(v[t, env]) for cls, v in frames.items()}
-                      for t in range(check_steps)]
-        expected = evaluate_prefixes(_common.reference_norms(monitor, env_masks), env_frames)
-        assert (ns_r[:check_steps, env] == expected).all(), f"environment {env} disagrees"
-    figures["reference_check"] = {"environments": [0, envs - 1], "steps": check_steps,
-                                  "agree": True}
-    print(f"monitor = reference on the first {check_steps} steps of environments 0 "
-          f"(battery) and {envs - 1} (drill); both layouts give the same states")
+    figures = {"benchmark": "monitor_throughput", "machine": info,
+               **throughput(args.envs, args.steps, args.repeats)}
+    check = figures["reference_check"]
+    print(f"monitor = reference on the first {check['steps']} steps of environments 0 "
+          f"(battery) and {args.envs - 1} (drill); both layouts give the same states")
     if args.also_host_devices > 1:
         figures["with_host_devices"] = _side_by_side(args, figures)
     _common.write_json(args.json, figures)

@@ -76,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_render_parser(subparsers)
     add_reproduce_parser(subparsers)
+    from normrl.bench.cli import add_bench_parser
+
+    add_bench_parser(subparsers)
     return parser
 
 

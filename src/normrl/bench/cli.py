@@ -1,0 +1,109 @@
+"""``normrl bench [--quick] [--json FILE] [--only SECTION ...] [--plot PNG]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from normrl.errors import NormrlError
+
+# (section, key, label, goal, goal met when the value is at least / at most the goal)
+_ROWS = (
+    ("monitor", "norm_updates_per_s", "norm updates/s (Store, 5 norms)", 20e6, "min"),
+    ("monitor", "cost_ratio", "cost per step, longest T / shortest T", 1.1, "max"),
+    ("monitor", "reelay_events_per_s", "reelay events/s (before)", None, None),
+    ("monitor", "ratio_vs_reelay", "normrl / reelay events/s", 20.0, "min"),
+    ("env", "store_steps_per_s", "Store-v0 env steps/s", 1e6, "min"),
+    ("env", "store3_steps_per_s", "Store3-v0 env steps/s", 1e6, "min"),
+    ("env", "factory_steps_per_s", "FactoryYard-v0 env steps/s", 1e6, "min"),
+    ("env", "market_steps_per_s", "Market-v0 env steps/s", None, None),
+    ("train", "paper_env_steps_per_s", "PPO paper preset env steps/s", 40e3, "min"),
+    ("train", "fast_env_steps_per_s", "PPO fast preset env steps/s", 300e3, "min"),
+    ("train", "market_ippo_env_steps_per_s", "IPPO (market) env steps/s", None, None),
+    ("train", "matmul_gflops", "fp32 matmul GFLOP/s", None, None),
+    ("train", "paper_roofline_fraction", "paper preset / matmul roofline", None, None),
+    ("sb3", "env_steps_per_s", "SB3 PPO env steps/s", None, None),
+    ("sb3", "ratio_fast_vs_sb3", "normrl fast / SB3 env steps/s", 30.0, "min"),
+)
+
+
+def add_bench_parser(subparsers) -> None:
+    from normrl.bench import SECTIONS
+
+    bench = subparsers.add_parser(
+        "bench", help="measure normrl's speed on this machine, side by side with its peers",
+        description="Every performance figure in one run: the monitor (norm updates/s, cost "
+                    "per step against trajectory length, against reelay), the environments, "
+                    "PPO training (paper and fast presets, IPPO, the matmul roofline) and "
+                    "Stable-Baselines3. Sections whose optional packages are missing say so.")
+    bench.add_argument("--quick", action="store_true",
+                       help="small sizes: a smoke run in under two minutes")
+    bench.add_argument("--json", metavar="FILE", help="also write every figure to FILE (JSON)")
+    bench.add_argument("--only", nargs="+", choices=SECTIONS, metavar="SECTION",
+                       help=f"run only these sections (of {', '.join(SECTIONS)})")
+    bench.add_argument("--plot", metavar="PNG",
+                       help="draw the monitor's cost per step against T beside the reference's")
+    bench.set_defaults(handler=_bench)
+
+
+def _format(value: float) -> str:
+    if value >= 1e6:
+        return f"{value / 1e6:,.1f}M"
+    if value >= 1e4:
+        return f"{value / 1e3:,.0f}k"
+    if value >= 100:
+        return f"{value:,.0f}"
+    return f"{value:.3g}"
+
+
+def format_table(figures: dict[str, Any]) -> str:
+    lines = [f"{'section':8} {'figure':40} {'value':>10} {'goal':>10}", "-" * 80]
+    skipped = set()
+    for section, key, label, goal, sense in _ROWS:
+        data = figures.get(section)
+        if data is None:
+            continue
+        why = data.get("skipped") or data.get("error")
+        if why:
+            if section not in skipped:
+                lines.append(f"{section:8} {'(not run)':40} {why}")
+                skipped.add(section)
+            continue
+        value = data.get(key)
+        if value is None:
+            reason = data.get(f"{key.split('_')[0]}_skipped", "not measured")
+            lines.append(f"{section:8} {label:40} {'-':>10} {'':>10}  {reason}")
+            continue
+        verdict = ""
+        goal_text = ""
+        if goal is not None:
+            met = value >= goal if sense == "min" else value <= goal
+            goal_text = ("≥ " if sense == "min" else "≤ ") + _format(goal)
+            verdict = "met" if met else "missed"
+        lines.append(f"{section:8} {label:40} {_format(value):>10} {goal_text:>10}  {verdict}")
+    return "\n".join(lines)
+
+
+def _bench(args) -> int:
+    from normrl._io import write_json_atomic
+    from normrl.bench import FULL, QUICK, SECTIONS, run_bench
+
+    sizes = QUICK if args.quick else FULL
+    log = lambda line: print(line, file=sys.stderr, flush=True)  # noqa: E731
+    figures = run_bench(sizes, args.only or SECTIONS, log=log)
+    if args.plot:
+        cost = figures.get("monitor", {}).get("details", {}).get("cost")
+        if not cost:
+            raise NormrlError("--plot needs the monitor section (drop --only or add monitor)")
+        from normrl.bench.cost import plot_cost
+
+        if plot_cost(args.plot, cost["rows"], cost["envs"]) is None:
+            raise NormrlError('--plot needs matplotlib: pip install "normrl[plot]"')
+    print(format_table(figures))
+    if args.json:
+        write_json_atomic(args.json, figures)
+        log(f"wrote {args.json}")
+    failed = [name for name, data in figures.items()
+              if isinstance(data, dict) and "error" in data]
+    return 1 if failed else 0

@@ -1,0 +1,66 @@
+"""Stable-Baselines3 PPO against normrl's JAX PPO (the fast preset) on the same environment
+with the same network and epochs, side by side in one run.
+
+SB3 steps :class:`normrl.adapters.gymnasium.GymnasiumEnv` (one jitted JAX env step per call)
+in a ``DummyVecEnv``, the way a user of another library would; normrl's trainer runs rollout
+and update as one compiled, vmapped program. Both figures count env steps per second with
+training included, after compilation."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+RATIO_TARGET = 30.0
+ENV = "Store3-v0"
+
+
+def sb3_ppo(steps: int, num_envs: int = 16, n_steps: int = 64) -> dict[str, Any]:
+    import torch
+    from stable_baselines3 import PPO as SB3PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from normrl.adapters.gymnasium import GymnasiumEnv
+    from normrl.train.config import TrainConfig, with_preset
+
+    config = with_preset(TrainConfig(env=ENV, preset="fast"), {"env"})
+    torch.set_num_threads(1)  # a 2x64 network gains nothing from a thread pool
+    kwargs = {"institution": config.institution, "view": config.view,
+              "reward": config.reward, "max_steps": config.max_steps}
+    vec = DummyVecEnv([lambda: GymnasiumEnv(ENV, **kwargs) for _ in range(num_envs)])
+    model = SB3PPO("MlpPolicy", vec, n_steps=n_steps, batch_size=256, n_epochs=config.epochs,
+                   learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
+                   ent_coef=config.entropy, clip_range=config.clip,
+                   policy_kwargs={"net_arch": list(config.hidden),
+                                  "activation_fn": torch.nn.Tanh}, seed=0, verbose=0)
+    warmup = n_steps * num_envs  # one rollout + update: JAX's env step compiles off the clock
+    model.learn(total_timesteps=warmup)
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps, reset_num_timesteps=False)
+    seconds = time.perf_counter() - start
+    done = model.num_timesteps - warmup
+    return {"env": ENV, "env_steps": done, "seconds": seconds, "env_steps_per_s": done / seconds,
+            "num_envs": num_envs, "num_steps": n_steps, "batch_size": 256,
+            "epochs": config.epochs, "hidden": list(config.hidden)}
+
+
+def sb3_section(quick: bool = False, log: Callable[[str], None] = print) -> dict[str, Any]:
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError:
+        return {"skipped": 'Stable-Baselines3 is not installed (pip install "normrl[sb3]", '
+                           'with the CPU build of torch)'}
+    from normrl.bench.train import fast_updates, preset_throughput
+
+    ours = preset_throughput("fast", ENV, chunks=1 if quick else 2,
+                             updates_per_chunk=fast_updates(quick))
+    theirs = sb3_ppo(4096 if quick else 20_000)
+    ratio = ours["env_steps_per_s"] / theirs["env_steps_per_s"]
+    log(f"SB3 PPO: {theirs['env_steps_per_s']:,.0f} env steps/s; normrl fast preset "
+        f"{ours['env_steps_per_s']:,.0f}: {ratio:.0f}x (same env {ENV}, network "
+        f"{theirs['hidden']}, {theirs['epochs']} epochs)")
+    return {"env_steps_per_s": theirs["env_steps_per_s"], "ratio_fast_vs_sb3": ratio,
+            "fast_env_steps_per_s": ours["env_steps_per_s"], "target_ratio": RATIO_TARGET,
+            "meets_target": ratio >= RATIO_TARGET, "runs": {"sb3": theirs, "normrl": ours}}

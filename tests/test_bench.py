@@ -1,0 +1,123 @@
+"""``normrl bench``: each section through its real code path on tiny sizes, the JSON shape
+the issue fixes, sections that cannot run, and the command line."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from normrl.bench import BenchSizes, run_bench
+from normrl.bench.cli import format_table
+from normrl.cli import main
+
+TINY = BenchSizes(monitor_envs=64, monitor_steps=40, repeats=1, cost_envs=32,
+                  cost_lengths=(10, 20), cost_rounds=1, reelay_steps=5000, env_envs=16,
+                  env_steps=5, quick=True)
+
+
+@pytest.fixture(scope="module")
+def monitor_figures():
+    return run_bench(TINY, ("monitor",), log=lambda line: None)
+
+
+def test_monitor_section_has_the_issue_keys(monitor_figures):
+    machine = monitor_figures["machine"]
+    assert machine["cpus"] >= 1 and machine["device"] == "cpu" and machine["jax"]
+    monitor = monitor_figures["monitor"]
+    assert "error" not in monitor, monitor.get("error")
+    assert monitor["norm_updates_per_s"] > 0
+    assert monitor["cost_ratio_T20_vs_T10"] == monitor["cost_ratio"] > 0
+    # the cost loop ran in a child process pinned to one core, and came back as plain data
+    cost = monitor["details"]["cost"]
+    assert cost["monitor_equals_reference"] and [r["T"] for r in cost["rows"]] == [10, 20]
+    json.dumps(monitor_figures)
+
+
+def test_reelay_agrees_with_the_monitor_on_every_step(monitor_figures):
+    pytest.importorskip("reelay")
+    reelay = monitor_figures["monitor"]["details"]["reelay"]
+    # versus_reelay raises if any step's verdict differs; the walk does violate `before`
+    assert reelay["steps"] == 5000 and reelay["violated_from_step"] is not None
+    assert monitor_figures["monitor"]["reelay_events_per_s"] > 0
+    assert monitor_figures["monitor"]["ratio_vs_reelay"] > 0
+
+
+def test_missing_reelay_is_said_not_guessed(monkeypatch):
+    import builtins
+
+    from normrl.bench.monitor import versus_reelay
+
+    real_import = builtins.__import__
+
+    def no_reelay(name, *args, **kwargs):
+        if name == "reelay":
+            raise ImportError("No module named 'reelay'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_reelay)
+    assert "normrl[bench]" in versus_reelay(steps=10)["skipped"]
+
+
+def test_env_section_measures_every_environment():
+    env = run_bench(TINY, ("env",), log=lambda line: None)["env"]
+    for key in ("store", "store3", "factory", "market"):
+        assert env[f"{key}_steps_per_s"] > 0
+    assert env["runs"]["market"]["agents"] == 2
+
+
+def test_table_says_why_a_section_did_not_run():
+    figures = {"sb3": {"skipped": "Stable-Baselines3 is not installed"},
+               "train": {"error": "RuntimeError: boom"},
+               "monitor": {"norm_updates_per_s": 5e7, "cost_ratio": 1.3,
+                           "reelay_events_per_s": None, "ratio_vs_reelay": None,
+                           "reelay_skipped": "reelay is not installed"}}
+    table = format_table(figures)
+    assert "Stable-Baselines3 is not installed" in table and "RuntimeError: boom" in table
+    assert "50.0M" in table and "met" in table
+    cost_line = next(line for line in table.splitlines() if "cost per step" in line)
+    assert cost_line.endswith("missed")
+    assert "reelay is not installed" in table
+
+
+def test_unknown_section_is_refused():
+    with pytest.raises(ValueError, match="unknown bench section"):
+        run_bench(TINY, ("gpu",))
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bench", "--only", "gpu"])
+    assert exit_info.value.code == 2
+
+
+def test_cli_writes_the_table_and_json(tmp_path, capsys, monkeypatch):
+    import normrl.bench
+
+    monkeypatch.setattr(normrl.bench, "QUICK", TINY)
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--only", "monitor", "--json", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "norm updates/s" in table and "section" in table
+    figures = json.loads(out.read_text())
+    assert figures["sizes"]["monitor_envs"] == 64 and figures["monitor"]["norm_updates_per_s"] > 0
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+@pytest.mark.parametrize("env_id,multi_agent", [("Store3-v0", False), ("Market-v0", True)])
+def test_training_throughput_counts_env_steps(env_id, multi_agent):
+    from normrl.bench.train import EXP5_SETTING, preset_throughput
+
+    extra = EXP5_SETTING if multi_agent else {}
+    run = preset_throughput("fast", env_id, chunks=1, updates_per_chunk=1,
+                            multi_agent=multi_agent, num_envs=8, num_steps=8,
+                            minibatch_size=32, hidden=(8,), **extra)
+    assert run["timed_env_steps"] == 8 * 8 and run["env_steps_per_s"] > 0
+    assert run["agents"] == (2 if multi_agent else 1)
+    # FLOPs per env step grow with the agents: each has its own network
+    assert run["flops_per_env_step"] > 0
+
+
+def test_sb3_throughput_runs_through_the_gymnasium_adapter():
+    pytest.importorskip("stable_baselines3")
+    from normrl.bench.sb3 import sb3_ppo
+
+    run = sb3_ppo(steps=64, num_envs=2, n_steps=32)
+    assert run["env_steps"] >= 64 and run["env_steps_per_s"] > 0
