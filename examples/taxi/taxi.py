@@ -97,6 +97,13 @@ class TaxiFeatures(gymnasium.ObservationWrapper, gymnasium.utils.RecordConstruct
         return self._table[int(observation)]
 
 
+def taxi_id() -> str:
+    """Taxi-v4 where this gymnasium has it, else Taxi-v3 (gymnasium before 1.3, such as the
+    one Ray pins). v4 changed only the ``is_rainy`` and ``fickle_passenger`` options, both off
+    here, so the two play the same deterministic Taxi."""
+    return "Taxi-v4" if "Taxi-v4" in gymnasium.registry else "Taxi-v3"
+
+
 def make_env(institution: str = "ride", reward: str = "restart_after_violation",
              record: str | None = None, observe_norms: bool = True, taxi_reward: bool = False,
              features: str = "onehot", terminate_on_violation: bool = True) -> NormWrapper:
@@ -106,7 +113,7 @@ def make_env(institution: str = "ride", reward: str = "restart_after_violation",
     delivery) under the norm reward. Off by default: with it, ending an episode early by a
     violation (-10) beats wandering for 200 steps (-200), and PPO learns exactly that first;
     with the norm reward alone the institution is the whole task, as in the paper's store."""
-    env = gymnasium.make("Taxi-v4")
+    env = gymnasium.make(taxi_id())
     if not taxi_reward:
         env = gymnasium.wrappers.TransformReward(env, lambda r: 0.0)
     env = TaxiFeatures(env, features)

@@ -76,7 +76,7 @@ def test_wrong_pickups_and_dropoffs_are_violations(taxi):
     env = taxi.make_env("ride", reward="none")
     env.reset(seed=3)
     t = env.unwrapped
-    passenger = t.decode(t.s)[2]
+    passenger = list(t.decode(t.s))[2]
     moves = route(env, t.locs[passenger])
     assert moves, "seed 3 must not start on the passenger"
     _, _, _, _, info = env.step(4)  # a pickup away from the passenger
