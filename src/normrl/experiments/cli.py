@@ -75,7 +75,10 @@ def run_reproduce(args: argparse.Namespace) -> int:
         run_exp5(f"{args.out}/exp5", seeds=budget.seeds, steps=budget.steps or 4_000_000,
                  config=config)
         print(f"reproduce: exp5 written to {args.out}/exp5/ (curves.json, summary.json, exp5.png)")
-        if not names:
+        if not names:  # the report reads exp5 back from OUT/exp5 (its row and figure)
+            from normrl.experiments.report import write_report
+
+            print(f"reproduce: see {write_report(args.out)}")
             return 0
     done = reproduce(names, args.out, budget, progress=args.progress)
     ran = sorted({d.setting for d in done if d.action in ("train", "resume", "evaluate")})

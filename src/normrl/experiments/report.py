@@ -1,6 +1,8 @@
 """``OUT/REPORT.md``: the paper's summary table and ours side by side, one row per setting
 with its numbers, and a figure per experiment, all read back from what ``OUT`` holds (so a
-report can be rewritten at any time, and settings not run yet show as such)."""
+report can be rewritten at any time, and settings not run yet show as such). Experiment 5
+(two agents, ``OUT/exp5/`` as :func:`normrl.train.ippo.run_exp5` writes it) has a row and a
+figure of its own: it is trained by independent PPO, outside the settings table."""
 
 from __future__ import annotations
 
@@ -10,9 +12,23 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from normrl.experiments.curves import final, steps_to, trial_curves
-from normrl.experiments.table import (EXPERIMENTS, SETTINGS, SUMMARY_COLUMNS, SUMMARY_ROWS,
-                                      Setting, Training)
+from normrl.errors import NormrlError
+from normrl.experiments.curves import (
+    exp5_curves,
+    exp5_trials,
+    final,
+    plot_exp5,
+    steps_to,
+    trial_curves,
+)
+from normrl.experiments.table import (
+    EXPERIMENTS,
+    SETTINGS,
+    SUMMARY_COLUMNS,
+    SUMMARY_ROWS,
+    Setting,
+    Training,
+)
 
 SUCCESS_ADHERENCE = 0.9
 CRITERION = (
@@ -28,7 +44,16 @@ CRITERION = (
     "reward are the adherent ones, so the logged rate (and the early part of the adherence "
     "curves in the figures) is biased towards 1. Episode length / optimum: mean over "
     "adherent evaluation episodes that the exact planner solved of length / shortest "
-    "adherent length.")
+    "adherent length. Exp 5 (two agents) has no separate evaluation: a trial succeeds when "
+    f"its final joint adherence rate in training (the last tenth of training, actions "
+    f"sampled, the one trajectory of both robots adheres) is at least {SUCCESS_ADHERENCE:.0%}, "
+    "with the same Success / Failed rule; its episode length is set against a lower bound, "
+    "the buyer's optimum alone (the store planner for Robby from the same starts), not "
+    "the joint optimum.")
+EXP5_TITLE = "Experiment 5: multiple agents"
+EXP5_LABEL = "buyer and seller, two policies"
+EXP5_PAPER = ("both agents learn their normative policies and converge to near-optimal ones; "
+              "the buyer, with more norms, collects more reward")
 
 
 @dataclass(frozen=True)
@@ -56,6 +81,42 @@ class Result:
         if counts is None:
             return "not run"
         return f"{'Success' if self.success else 'Failed'} ({counts[0]}/{counts[1]})"
+
+
+@dataclass(frozen=True)
+class Exp5Result:
+    """``OUT/exp5``: the summary and per-chunk curves of :func:`normrl.train.ippo.run_exp5`."""
+
+    summary: dict[str, Any] | None
+    curves: dict[str, Any] | None
+
+    @property
+    def trials(self) -> list[dict[str, Any]]:
+        if self.summary is None or self.curves is None:
+            return []
+        return exp5_trials(self.curves, self.summary["config"])
+
+    @property
+    def successes(self) -> tuple[int, int] | None:
+        trials = self.trials
+        if not trials:
+            return None
+        return sum(t["final_adherence"] >= SUCCESS_ADHERENCE for t in trials), len(trials)
+
+    @property
+    def success(self) -> bool | None:
+        counts = self.successes
+        return None if counts is None else 2 * counts[0] >= counts[1]
+
+    def verdict(self) -> str:
+        counts = self.successes
+        if counts is None:
+            return "not run (`normrl reproduce exp5`)"
+        return f"{'Success' if self.success else 'Failed'} ({counts[0]}/{counts[1]})"
+
+
+def load_exp5(out: Path) -> Exp5Result:
+    return Exp5Result(_read(out / "exp5" / "summary.json"), exp5_curves(out / "exp5"))
 
 
 def _read(path: Path) -> dict[str, Any] | None:
@@ -112,7 +173,7 @@ def _agrees(result: Result) -> str:
     return "yes" if result.setting.paper.success == result.success else "**no**"
 
 
-def _summary_table(results: dict[str, Result]) -> list[str]:
+def _summary_table(results: dict[str, Result], exp5: Exp5Result) -> list[str]:
     lines = ["| | " + " | ".join(c.capitalize().replace("Exp", "Exp ") for c in SUMMARY_COLUMNS)
              + " |", "|---" * (len(SUMMARY_COLUMNS) + 1) + "|"]
     for row, cells in SUMMARY_ROWS:
@@ -122,8 +183,9 @@ def _summary_table(results: dict[str, Result]) -> list[str]:
                 entries.append("-")
                 continue
             paper, names = cells[column]
-            ours = "; ".join(f"{n}: {results[n].verdict()}" for n in names) or "not run (Exp 5 "\
-                "is multi-agent, another issue)"
+            ours = "; ".join(f"{n}: {results[n].verdict()}" for n in names)
+            if column == "exp5":  # not a setting of the table: its own runner and files
+                ours = f"exp5: {exp5.verdict()}"
             entries.append(f"paper: {paper}<br>ours: {ours}")
         lines.append(f"| {row} | " + " | ".join(entries) + " |")
     return lines
@@ -143,6 +205,54 @@ def _settings_table(results: dict[str, Result]) -> list[str]:
                      f"{_agrees(result)} | {_steps_to_90(result)} | {_spread(trained)} | "
                      f"{_spread(evaluated)} | {_length_ratio(result)} |")
     return lines
+
+
+def _exp5_row(exp5: Exp5Result) -> str:
+    """The settings table's row for Exp 5 (no evaluation: training adherence decides)."""
+    trials = exp5.trials
+    reached = [t["steps_to_90"] for t in trials]
+    hit = [r for r in reached if r is not None]
+    steps = ("-" if not trials else f"never (0/{len(trials)})" if not hit else
+             f"{_millions(statistics.median(hit))} median ({len(hit)}/{len(trials)})")
+    agrees = "-" if exp5.success is None else "yes" if exp5.success else "**no**"
+    return (f"| exp5 | {EXP5_LABEL} | {EXP5_PAPER} | Success | {exp5.verdict()} | {agrees} | "
+            f"{steps} | {_spread([t['final_adherence'] for t in trials])} | - (training only) "
+            f"| {_exp5_length(exp5)} |")
+
+
+def _exp5_length(exp5: Exp5Result) -> str:
+    bound = (exp5.summary or {}).get("buyer_alone_optimum")
+    if not exp5.trials or not bound:
+        return "-"
+    ratios = [t["final_length"] / bound for t in exp5.trials]
+    return f"{_spread(ratios)} x (lower bound: buyer alone, {bound:.1f} steps)"
+
+
+def _exp5_lines(out: Path, exp5: Exp5Result) -> list[str]:
+    lines = ["", f"## {EXP5_TITLE}", "",
+             ("Robby (Buyer) and Kobby (Seller) in the market (institution market: the store's "
+             "norms plus mustAt(Seller, ReceivePayment, PayPlace) and equals(Pay, "
+             "ReceivePayment)), one policy each, trained in parallel by independent PPO "
+             "(abstract view, transitions shaping); each robot gets the shaping of its roles' "
+             "norms and both get the adherence reward (docs/multi_agent.md)."), "",
+             f"- `exp5`: {exp5.verdict()}. Paper: {EXP5_PAPER}."]
+    if exp5.summary is None or exp5.curves is None:
+        return lines
+    returns = exp5.summary.get("final_return", {})
+    if returns:
+        shown = ", ".join(f"{agent} {value:.2f}" for agent, value in returns.items())
+        lines.append(f"- Final cumulative reward (mean of seeds): {shown}; the paper expects "
+                     "the buyer's to be the higher.")
+    lines.append(f"- Final episode length / lower bound: {_exp5_length(exp5)}.")
+    (out / "figures").mkdir(exist_ok=True)
+    try:
+        plot_exp5(exp5.curves, out / "figures" / "exp5.png", EXP5_TITLE)
+    except NormrlError:  # matplotlib is optional: the numbers above still stand
+        return lines
+    return lines + ["", f"![{EXP5_TITLE}](figures/exp5.png)", "",
+                    ("Per tenth of training: the episodes that ended in it; the first tenths "
+                    "are biased towards adherent episodes (only early-ending episodes have "
+                    "finished).")]
 
 
 def _figures(out: Path, results: dict[str, Result]) -> dict[str, Path]:
@@ -204,11 +314,13 @@ def _budget_lines(out: Path, results: dict[str, Result]) -> list[str]:
 def write_report(out: str | Path) -> Path:
     out = Path(out)
     results = load_results(out)
+    exp5 = load_exp5(out)
     figures = _figures(out, results)
     lines = ["# normrl reproduce: the paper's experiments", ""]
     lines += _budget_lines(out, results) + ["", "## Criterion", "", CRITERION, "",
                                             "## Summary of results (paper's table vs ours)", ""]
-    lines += _summary_table(results) + ["", "## Settings", ""] + _settings_table(results)
+    lines += _summary_table(results, exp5) + ["", "## Settings", ""] + _settings_table(results)
+    lines.append(_exp5_row(exp5))
     lines += ["", "## Target of issue 4", ""] + _targets(results)
     for experiment in EXPERIMENTS:
         lines += ["", f"## {experiment.title}", "", experiment.description, ""]
@@ -227,6 +339,7 @@ def write_report(out: str | Path) -> Path:
                       ("Training curves pooled over at least num_envs finished episodes per "
                        "point; until num_envs x max_steps steps the adherence rate is biased "
                        "towards 1 (only early-ending episodes have finished).")]
+    lines += _exp5_lines(out, exp5)
     path = out / "REPORT.md"
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text("\n".join(lines) + "\n")

@@ -8,8 +8,9 @@ Environment card
 * Actions are simultaneous: ``step`` takes ``int[2]``, one action per robot, and the frame is
   read after both have acted.
 * Behaviors: the store's eight (Robby can do them all) plus ``accept`` and ``decline``
-  (Kobby: forward, backward, left, right, wait, accept, decline). Preconditions as in the store,
-  and:
+  (Kobby: forward, backward, left, right, wait, accept, decline), and ``bump``, which no
+  robot chooses: it is active when a robot's forward or backward is blocked by the other
+  robot (it ``uses`` the robot it ran into). Preconditions as in the store, and:
 
   ============  ===================================================================
   forward,      also blocked by the other robot: the target cell may be neither where
@@ -19,7 +20,7 @@ Environment card
   ============  ===================================================================
   So Kobby cannot accept a payment that is not being made: a pay without an accept in the
   same step leaves the payment unmatched, which ``equals`` turns into a violation.
-* State variables: ``active[2, 10]``, ``used[2, 10, O]`` (pick uses the item; transfer and
+* State variables: ``active[2, 11]``, ``used[2, 11, O]`` (pick uses the item; transfer and
   accept use the register when the robot is at it), ``at``/``near``/``has[2, O]``; the
   objects are the items, register, door, robby and kobby (a robot is never at itself).
 * Observations ``float32[2, D]``: each robot's own 7-ray sensor (the other robot is a tag of
@@ -30,7 +31,9 @@ Environment card
 * Rewards ``float32[2]`` from :func:`normrl.rewards.norm_reward`: the adherence reward to
   every robot grounded to a role, each norm's shaping to the robots of its roles.
 * Institution: ``institutions/market.yaml`` (store-basic + Seller, ReceivePayment,
-  ``mustAt(Seller, ReceivePayment, PayPlace)``, ``equals(Pay, ReceivePayment)``).
+  ``mustAt(Seller, ReceivePayment, PayPlace)``, ``equals(Pay, ReceivePayment)``), plus any
+  extra institutions on the same trajectory (``extra_institutions=("courtesy",)``:
+  :mod:`normrl.envs.market.concurrent`).
 """
 
 from __future__ import annotations
@@ -46,18 +49,26 @@ import numpy as np
 
 from normrl.domain import Domain
 from normrl.envs import views
-from normrl.envs.base import Environment, grounding_candidates, norm_info, sample_grounding
+from normrl.envs.base import (
+    Environment,
+    grounding_candidates,
+    norm_info,
+    sample_grounding,
+)
 from normrl.envs.lattice import cast_rays, chebyshev
+from normrl.envs.market import concurrent
 from normrl.envs.market.generator import LAYOUTS, Layout, sample_market
 from normrl.envs.market.types import (
     ACCEPT,
     AGENTS,
     BACKWARD,
     BEHAVIORS,
+    BUMP,
     CAN,
     DECLINE,
     FIXED_OBJECTS,
     FORWARD,
+    INVOLUNTARY,
     KOBBY,
     LEFT,
     MOVEMENT,
@@ -74,13 +85,17 @@ from normrl.envs.store.generator import FREE, ray_table
 from normrl.envs.store.types import DIRECTIONS, ITEMS_13
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
-from normrl.rewards import RewardParams, norm_reward, reward_init
+from normrl.rewards import norm_reward, reward_init
 from normrl.semantics.monitor import Monitor
 
 ENV_ID = "Market-v0"
-DEFAULT_GROUNDING = {"roles": {"Buyer": [AGENTS[ROBBY]], "Seller": [AGENTS[KOBBY]]},
+# also the Courtesy institution's (Customer, Staff, Bump): a default is restricted to the names
+# of the institution it grounds, so one table serves every institution shipped for the market
+DEFAULT_GROUNDING = {"roles": {"Buyer": [AGENTS[ROBBY]], "Seller": [AGENTS[KOBBY]],
+                               "Customer": [AGENTS[ROBBY]], "Staff": [AGENTS[KOBBY]]},
                      "acts": {"GetGoods": ["pick"], "Pay": ["transfer"],
-                              "ReceivePayment": ["accept"], "Exit": ["open_door"]},
+                              "ReceivePayment": ["accept"], "Exit": ["open_door"],
+                              "Bump": ["bump"]},
                      "arts": {"Goods": ["battery"], "PayPlace": ["register"],
                               "ExitPlace": ["door"]}}
 
@@ -92,19 +107,23 @@ def market_domain(num_items: int) -> Domain:
 
 
 class MarketEnv(Environment[MarketState, MarketParams]):
-    """The market for one institution, size and view (these fix the array shapes)."""
+    """The market for one institution, size and view (these fix the array shapes), and any
+    extra institutions monitored on the same trajectory (:mod:`.concurrent`)."""
 
     num_agents = len(AGENTS)
     agents = AGENTS
 
     def __init__(self, institution: Institution, num_items: int = 13,
-                 view: views.View = "standard"):
+                 view: views.View = "standard", extras: Sequence[Institution] = ()):
         if num_items not in LAYOUTS:
             raise ValueError(f"num_items must be one of {sorted(LAYOUTS)}, not {num_items}")
         self.name = f"Market{num_items}"
         self.institution, self.num_items, self.view = institution, num_items, views.check_view(view)
+        self.extras: tuple[Institution, ...] = tuple(extras)
+        concurrent.check_names((institution,) + self.extras)
         self.domain = market_domain(num_items)
         self.monitor = Monitor(institution)
+        self.extra_monitors = tuple(Monitor(i) for i in self.extras)
         self.layout = Layout.parse(LAYOUTS[num_items])
         objects = self.domain.objects
         self.register_obj, self.door_obj = objects.index("register"), objects.index("door")
@@ -116,8 +135,10 @@ class MarketEnv(Environment[MarketState, MarketParams]):
         self._is_item = jnp.asarray([o in ITEMS_13 for o in objects])
         can = self.domain.can_matrix()
         self._can = jnp.asarray(can)
-        # standard view: each robot's own behaviors, padded with "does nothing" (-1)
-        own = [np.flatnonzero(row) for row in can]
+        # standard view: each robot's own behaviors, padded with "does nothing" (-1); a bump
+        # is what happens to a move, not something a robot can choose
+        chosen = can & ~np.isin(np.arange(len(BEHAVIORS)), INVOLUNTARY)
+        own = [np.flatnonzero(row) for row in chosen]
         table = np.full((len(AGENTS), max(map(len, own))), -1, np.int32)
         for a, behaviors in enumerate(own):
             table[a, : len(behaviors)] = behaviors
@@ -172,16 +193,32 @@ class MarketEnv(Environment[MarketState, MarketParams]):
     def default_params(self) -> MarketParams:
         return self.make_params()
 
+    @property
+    def monitors(self) -> tuple[Monitor, ...]:
+        """The main institution's monitor, then the extras'."""
+        return (self.monitor,) + self.extra_monitors
+
     def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
                     weights: Sequence[float] | None = None, reward_family: str = "adherence",
                     max_steps: int = 2000, transfer_range: int = 2, accept_range: int = 2,
-                    near_radius: int = 2) -> MarketParams:
+                    near_radius: int = 2,
+                    extra_groundings: Sequence[Grounding | None] | None = None) -> MarketParams:
+        """``groundings`` are the main institution's candidates (one drawn per episode);
+        ``extra_groundings`` one fixed grounding per extra institution (None: the default)."""
         masks, logits = grounding_candidates(self, groundings, weights)
+        given = list(extra_groundings or [None] * len(self.extras))
+        if len(given) != len(self.extras):
+            raise ValueError(f"{len(given)} extra groundings for {len(self.extras)} extra "
+                             "institutions")
+        extra = tuple(concurrent.fixed_masks(
+            (g or default_grounding(inst, DEFAULT_GROUNDING)).masks(inst, self.domain))
+            for inst, g in zip(self.extras, given))
         return MarketParams(
             groundings=masks, grounding_logits=logits,
-            reward=RewardParams.for_family(reward_family, self.monitor.num_norms),
+            reward=concurrent.joint_reward_params(reward_family, self.monitors),
             max_steps=jnp.int32(max_steps), transfer_range=jnp.int32(transfer_range),
-            accept_range=jnp.int32(accept_range), near_radius=jnp.int32(near_radius))
+            accept_range=jnp.int32(accept_range), near_radius=jnp.int32(near_radius),
+            extra_groundings=extra)
 
     def render(self, state: MarketState, extra: tuple[str, ...] = ()) -> np.ndarray:
         """uint8[H, W, 3] picture of an unbatched state (:mod:`.viewer`)."""
@@ -239,18 +276,22 @@ class MarketEnv(Environment[MarketState, MarketParams]):
         masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
         item_cell, pos, heading = sample_market(k_place, self.layout, self.num_items)
         monitor = self.monitor.init(masks)
+        extra = tuple(m.init(g) for m, g in zip(self.extra_monitors, params.extra_groundings))
         a, b = self.num_agents, len(BEHAVIORS)
         state = MarketState(
             pos=pos, heading=heading, item_cell=item_cell, held=jnp.int32(-1),
             door_open=jnp.bool_(False), motion=jnp.zeros((a, 2), jnp.int32),
             executed=jnp.zeros((a, b), bool), last=jnp.full(a, -1, jnp.int32),
-            t=jnp.int32(0), masks=masks, monitor=monitor, carry=reward_init(monitor.ns),
-            ns=monitor.ns)
+            t=jnp.int32(0), masks=masks, monitor=monitor,
+            carry=reward_init(jnp.concatenate([monitor.ns] + [e.ns for e in extra])),
+            ns=monitor.ns, extra_masks=params.extra_groundings, extra_monitor=extra,
+            extra_ns=tuple(e.ns for e in extra))
         return self.observe(state, params), state
 
     def _possible(self, state: MarketState, params: MarketParams, behavior: jax.Array):
-        """``(possible bool[A, B], front, back, item_in_front)``: the preconditions of the
-        chosen behaviors (accept and decline still False: they wait for the transfers)."""
+        """``(possible bool[A, B], front, back, item_in_front, bumped bool[A, A])``: the
+        preconditions of the chosen behaviors (accept and decline still False: they wait for
+        the transfers; bump False: it is ``bumped``, robot a's move blocked by robot c)."""
         direction = self._dirs[state.heading]
         front, back = state.pos + direction, state.pos - direction
         free = lambda cells: self._base[cells[:, 0], cells[:, 1]] == FREE
@@ -260,7 +301,12 @@ class MarketEnv(Environment[MarketState, MarketParams]):
         same = lambda x, y: jnp.all(x[:, None, :] == y[None, :, :], axis=-1) & other
         # conservative, order-free collision rule: no robot moves into a cell another robot
         # holds or enters in the same step (so two robots never share or swap cells)
-        blocked = jnp.any(same(target, state.pos) | same(target, target), axis=1)
+        by_robot = same(target, state.pos) | same(target, target)  # [A, A]
+        blocked = jnp.any(by_robot, axis=1)
+        # a bump: a move into a free cell that only another robot keeps it from (a move into a
+        # wall two robots both aim at is no bump)
+        moving = (behavior == FORWARD) | (behavior == BACKWARD)
+        bumped = by_robot & (moving & free(target) & self._can[:, BUMP])[:, None]
         item_in_front = jnp.all(state.item_cell[None] == front[:, None], axis=-1)  # [A, I]
         near_register = chebyshev(state.pos, self._fixed_cells[0]) <= params.transfer_range
         none = jnp.zeros(self.num_agents, bool)
@@ -268,14 +314,15 @@ class MarketEnv(Environment[MarketState, MarketParams]):
         possible = jnp.stack([
             free(front) & ~blocked, free(back) & ~blocked, always, always, always,
             jnp.any(item_in_front, axis=1) & (state.held < 0) & self._holds_items,
-            near_register, jnp.all(front == self._fixed_cells[1], axis=-1), none, none], axis=1)
-        return possible & self._can, front, back, item_in_front
+            near_register, jnp.all(front == self._fixed_cells[1], axis=-1), none, none, none],
+            axis=1)
+        return possible & self._can, front, back, item_in_front, bumped
 
     def step(self, key: jax.Array, state: MarketState, action: jax.Array, params: MarketParams):
         del key  # deterministic given the state and both actions
         table = self.action_table(state.masks)
         behavior = table[jnp.arange(self.num_agents), action]
-        possible, front, back, item_in_front = self._possible(state, params, behavior)
+        possible, front, back, item_in_front, bumped = self._possible(state, params, behavior)
         chosen = jax.nn.one_hot(behavior, len(BEHAVIORS), dtype=bool)  # -1 -> all False
         active = chosen & possible
         # a payment can be taken only while it is made: a second pass once transfers are known
@@ -285,7 +332,9 @@ class MarketEnv(Environment[MarketState, MarketParams]):
         takes = payer & self._can[:, ACCEPT]
         active = active.at[:, ACCEPT].set(chosen[:, ACCEPT] & takes)
         active = active.at[:, DECLINE].set(chosen[:, DECLINE] & takes)
-        done_b = jnp.any(active, axis=1)
+        done_b = jnp.any(active, axis=1)  # before the bump: a bumped move was not done
+        bumps = jnp.any(bumped, axis=1)
+        active = active.at[:, BUMP].set(bumps)
 
         pos = jnp.where(active[:, FORWARD, None], front,
                         jnp.where(active[:, BACKWARD, None], back, state.pos))
@@ -303,41 +352,68 @@ class MarketEnv(Environment[MarketState, MarketParams]):
         register = self.register_obj
         used = used.at[:, TRANSFER, register].set(active[:, TRANSFER] & at[:, register])
         used = used.at[:, ACCEPT, register].set(active[:, ACCEPT] & at[:, register])
+        used = used.at[:, BUMP, self._robot_obj].set(bumped)  # whom each robot ran into
         frame = {"active": active, "used": used, "at": at, "has": has, "near": near}
         monitor, ns, final = self.monitor.step(state.monitor, frame)
+        # every extra institution reads the same frame: one trajectory, several normative views
+        extra = [m.step(s, frame) for m, s in zip(self.extra_monitors, state.extra_monitor)]
+        extra_ns, extra_final = tuple(e[1] for e in extra), tuple(e[2] for e in extra)
+        all_masks = (state.masks,) + state.extra_masks
         carry, reward, terminated = norm_reward(
-            params.reward, state.carry, state.ns, ns, self.monitor.norm_agents(state.masks),
-            jnp.any(state.masks.role, axis=0))
+            params.reward, state.carry, jnp.concatenate((state.ns,) + state.extra_ns),
+            jnp.concatenate((ns,) + extra_ns), concurrent.norm_agents(self.monitors, all_masks),
+            concurrent.role_agents(all_masks))
         t = state.t + 1
         truncated = (t >= params.max_steps) & ~terminated
         state = MarketState(
             pos=pos, heading=heading, item_cell=item_cell, held=held,
             door_open=state.door_open | active[ROBBY, OPEN_DOOR], motion=pos - state.pos,
-            executed=state.executed | active, last=jnp.where(done_b, behavior, -1), t=t,
-            masks=state.masks, monitor=monitor, carry=carry, ns=ns)
+            executed=state.executed | active,
+            last=jnp.where(bumps, BUMP, jnp.where(done_b, behavior, -1)), t=t,
+            masks=state.masks, monitor=monitor, carry=carry, ns=ns, extra_masks=state.extra_masks,
+            extra_monitor=tuple(e[0] for e in extra), extra_ns=extra_ns)
         info = norm_info(ns, final)
+        info["institutions"] = concurrent.institutions_info(
+            (self.institution,) + self.extras, (ns,) + extra_ns, (final,) + extra_final)
         info["frame"] = frame
         return self.observe(state, params), state, reward, terminated, truncated, info
 
 
 @lru_cache(maxsize=16)
-def _market_env(institution: Institution, items: int, view: str) -> MarketEnv:
+def _market_env(institution: Institution, items: int, view: str,
+                extras: tuple[Institution, ...] = ()) -> MarketEnv:
     # one object per configuration, as the registry does, so jitted functions are shared
-    return MarketEnv(institution, num_items=items, view=view)  # type: ignore[arg-type]
+    return MarketEnv(institution, num_items=items, view=view,  # type: ignore[arg-type]
+                     extras=extras)
 
 
-def make_market(name: str = ENV_ID, *, institution: str | Path | Institution = "market",
+InstitutionSpec = str | Path | Institution
+GroundingSpec = Grounding | dict | str | Path | None
+
+
+def make_market(name: str = ENV_ID, *, institution: InstitutionSpec = "market",
                 items: int | None = None, view: str = "standard", reward: str = "adherence",
-                grounding: Grounding | dict | str | Path | None = None,
-                goods: str | Sequence[str] | None = None, max_steps: int = 2000,
+                grounding: GroundingSpec = None, goods: str | Sequence[str] | None = None,
+                max_steps: int = 2000,
+                extra_institutions: Sequence[InstitutionSpec | tuple[InstitutionSpec,
+                                                                     GroundingSpec]] = (),
                 **world: Any) -> tuple[MarketEnv, MarketParams]:
-    """``Market-v0``: as :func:`normrl.envs.make`, with the Market institution by default."""
+    """``Market-v0``: as :func:`normrl.envs.make`, with the Market institution by default.
+
+    ``extra_institutions``: institutions monitored on the same trajectory besides the main
+    one, each a name, path or :class:`Institution`, or an ``(institution, grounding)`` pair
+    (default grounding: the market's, restricted to its names), e.g. ``("courtesy",)``.
+    """
     from normrl.envs.registry import _grounding, resolve_institution
 
     if name.removeprefix("normrl/") != ENV_ID:
         raise ValueError(f"make_market builds {ENV_ID}, not '{name}'")
-    env = _market_env(resolve_institution(institution), items or 13, view)
+    pairs = [e if isinstance(e, tuple) else (e, None) for e in extra_institutions]
+    extras = tuple(resolve_institution(i) for i, _ in pairs)
+    env = _market_env(resolve_institution(institution), items or 13, view, extras)
     base = _grounding(grounding, env.default_grounding())
     names = [] if goods is None else [goods] if isinstance(goods, str) else list(goods)
     groundings = [base.replace(arts={"Goods": g}) for g in names] or [base]
-    return env, env.make_params(groundings, reward_family=reward, max_steps=max_steps, **world)
+    extra_groundings = [None if g is None else _grounding(g, base) for _, g in pairs]
+    return env, env.make_params(groundings, reward_family=reward, max_steps=max_steps,
+                                extra_groundings=extra_groundings, **world)

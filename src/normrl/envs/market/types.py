@@ -1,7 +1,9 @@
 """The market's state and parameters (JAX pytrees) and its fixed vocabulary.
 
 The market is the store with a second robot: the vocabulary extends the store's, and every
-per-agent field carries a leading agent axis A = 2 (Robby, then Kobby).
+per-agent field carries a leading agent axis A = 2 (Robby, then Kobby). Extra institutions
+(docs/multi_agent.md, "Two institutions at once") add their groundings, monitors and norm
+states as tuples, empty for the market alone.
 """
 
 from __future__ import annotations
@@ -19,21 +21,26 @@ from normrl.semantics.monitor import MonitorState
 BUYER, SELLER = "robby", "kobby"
 AGENTS = (BUYER, SELLER)
 ROBBY, KOBBY = range(len(AGENTS))
-BEHAVIORS = STORE_BEHAVIORS + ("accept", "decline")
-FORWARD, BACKWARD, LEFT, RIGHT, WAIT, PICK, TRANSFER, OPEN_DOOR, ACCEPT, DECLINE = range(
-    len(BEHAVIORS))
+# ``bump`` is never chosen: the dynamics sets it when a robot's move is blocked by another
+# robot, so that norms (the Courtesy institution's mustNot) can speak about running into others
+BEHAVIORS = STORE_BEHAVIORS + ("accept", "decline", "bump")
+(FORWARD, BACKWARD, LEFT, RIGHT, WAIT, PICK, TRANSFER, OPEN_DOOR, ACCEPT, DECLINE,
+ BUMP) = range(len(BEHAVIORS))
+INVOLUNTARY = (BUMP,)  # in ``can`` (a role may be grounded to it) but never an action
 # the robots are objects too, so each one's rays see the other (and norms may target them)
 FIXED_OBJECTS = STORE_FIXED + AGENTS
-CAN = {BUYER: STORE_BEHAVIORS,
-       SELLER: tuple(BEHAVIORS[b] for b in MOVEMENT) + ("accept", "decline")}
+CAN = {BUYER: STORE_BEHAVIORS + ("bump",),
+       SELLER: tuple(BEHAVIORS[b] for b in MOVEMENT) + ("accept", "decline", "bump")}
 
 __all__ = [
     "ACCEPT",
     "AGENTS",
     "BEHAVIORS",
+    "BUMP",
     "CAN",
     "DECLINE",
     "FIXED_OBJECTS",
+    "INVOLUNTARY",
     "KOBBY",
     "MOVEMENT",
     "ROBBY",
@@ -53,6 +60,8 @@ class MarketParams:
     transfer_range: jax.Array  # int32: Chebyshev radius around the register where transfer works
     accept_range: jax.Array  # int32: Chebyshev radius from the seller to a payer it can take from
     near_radius: jax.Array  # int32
+    # one fixed grounding per extra institution (``MarketEnv.extras``), in that order
+    extra_groundings: tuple[GroundingMasks, ...] = ()
 
 
 @chex.dataclass(frozen=True)
@@ -68,5 +77,9 @@ class MarketState:
     t: jax.Array  # int32
     masks: GroundingMasks
     monitor: MonitorState
-    carry: RewardCarry
-    ns: jax.Array  # int8[N]
+    carry: RewardCarry  # joint over every institution's norms (the main one's first)
+    ns: jax.Array  # int8[N]: the main institution's norm states
+    # per extra institution, in ``MarketEnv.extras`` order: its grounding, monitor and states
+    extra_masks: tuple[GroundingMasks, ...] = ()
+    extra_monitor: tuple[MonitorState, ...] = ()
+    extra_ns: tuple[jax.Array, ...] = ()

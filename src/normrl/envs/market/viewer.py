@@ -1,5 +1,5 @@
 """Pictures of the market: the store's picture (Robby blue, with rays) plus Kobby (green),
-and the norm panel with both robots' last behaviors.
+and the norm panel (every institution's norms) with both robots' last behaviors.
 
     frame = render(env, state)                 # uint8[H, W, 3]
 
@@ -36,11 +36,17 @@ def scene(env: MarketEnv, state: MarketState, extra: tuple[str, ...] = ()) -> Sc
     held = int(state.held)
     last = [BEHAVIORS[b] if b >= 0 else "-" for b in np.asarray(state.last).tolist()]
     rows = [row.replace("R", ".").replace("D", "#") for row in env.layout.rows]
+    # the main institution's norms, then each extra institution's, named by it
+    norms = [str(n) for n in env.institution.norms]
+    ns = np.asarray(state.ns).tolist()
+    for institution, extra_ns in zip(env.extras, state.extra_ns):
+        norms += [f"{institution.name}: {n}" for n in institution.norms]
+        ns += np.asarray(extra_ns).tolist()
     return Scene(rows=rows, boxes=boxes, agent=(int(pos[ROBBY, 0]), int(pos[ROBBY, 1])),
                  heading=int(heading[ROBBY]), rays=_rays(hit_dist[ROBBY], int(heading[ROBBY])),
                  holding=objects[held][0].upper() if held >= 0 else "",
-                 norms=[str(n) for n in env.institution.norms], ns=np.asarray(state.ns).tolist(),
-                 title=f"{env.name} · {env.institution.name}",
+                 norms=norms, ns=ns,
+                 title=" · ".join([env.name, env.institution.name] + [i.name for i in env.extras]),
                  extra=(f"step {int(state.t)}   blue {AGENTS[ROBBY]}, green {AGENTS[KOBBY]}",
                         f"last: {AGENTS[ROBBY]} {last[ROBBY]}, {AGENTS[KOBBY]} {last[KOBBY]}")
                  + tuple(extra))

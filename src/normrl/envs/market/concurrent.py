@@ -1,0 +1,74 @@
+"""Several institutions on one market trajectory: the main one (the task, e.g. Market) and
+extra ones (e.g. Courtesy), each with its own grounding, monitor and norm states.
+
+    env, params = make_market(items=3, extra_institutions=("courtesy",))
+    info["ns"]                                    # the main institution's norm states
+    info["institutions"]["Courtesy"]["ns"]        # the extra one's, same step, same frame
+
+Rewards (docs/multi_agent.md, "Two institutions at once") are one :func:`normrl.rewards.norm_reward`
+over the norms of all institutions side by side, so they follow semantics.md §5 with "the
+norms" read as the union:
+
+* each norm's shaping reward goes to the agents of *its* institution's roles in that norm,
+  and each institution's table is scaled by its own norm count (1/N_i), so adding an
+  institution leaves the main one's terms exactly as they were;
+* the adherence reward is paid once, at the first step where every norm of every institution
+  is f, to every agent grounded to a role of any institution; the episode ends there (or at
+  the first violation of any norm under ``restart_after_violation``, or at ``max_steps``);
+* ``stop_after_violation`` stops all shaping at the first violation of any institution.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from normrl.envs.base import Info, norm_info
+from normrl.grounding import GroundingMasks
+from normrl.institution.model import Institution
+from normrl.rewards import RewardParams, default_table
+from normrl.semantics.monitor import Monitor
+
+
+def check_names(institutions: Sequence[Institution]) -> None:
+    """Institutions are told apart by name (the keys of ``info["institutions"]``)."""
+    names = [i.name for i in institutions]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ValueError(f"institution '{repeated[0]}' is given twice; each institution on a "
+                         "trajectory needs its own name")
+
+
+def joint_reward_params(family: str, monitors: Sequence[Monitor]) -> RewardParams:
+    """One :class:`RewardParams` over all institutions' norms, each block of the table scaled
+    by its own institution's norm count (the main block is the single-institution table)."""
+    blocks = [np.broadcast_to(default_table(m.num_norms, family), (m.num_norms, 3, 3))
+              for m in monitors]
+    total = sum(m.num_norms for m in monitors)
+    table = np.concatenate(blocks) if total else np.zeros((0, 3, 3), np.float32)
+    return RewardParams.for_family(family, total, table=table)
+
+
+def norm_agents(monitors: Sequence[Monitor], masks: Sequence[GroundingMasks]) -> jax.Array:
+    """bool[N_total, A]: per norm of every institution, the agents of its roles."""
+    return jnp.concatenate([m.norm_agents(g) for m, g in zip(monitors, masks)])
+
+
+def role_agents(masks: Sequence[GroundingMasks]) -> jax.Array:
+    """bool[A]: agents grounded to some role of some institution (they get the adherence
+    reward)."""
+    return jnp.any(jnp.stack([jnp.any(jnp.asarray(g.role), axis=0) for g in masks]), axis=0)
+
+
+def institutions_info(institutions: Sequence[Institution], ns: Sequence[jax.Array],
+                      final: Sequence[jax.Array]) -> dict[str, Info]:
+    """``{name: {"ns", "cost", "adheres", "final"}}`` per institution (the main one too)."""
+    return {i.name: norm_info(n, f) for i, n, f in zip(institutions, ns, final)}
+
+
+def fixed_masks(masks: GroundingMasks) -> GroundingMasks:
+    """A grounding's masks as JAX arrays (extra institutions have one grounding each)."""
+    return GroundingMasks(*(jnp.asarray(m) for m in masks))

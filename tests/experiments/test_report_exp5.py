@@ -1,0 +1,88 @@
+"""Experiment 5 in REPORT.md: its row in the paper's summary table and in the settings
+table, by the report's criterion (final joint adherence, episode length against the
+buyer-alone bound), and its figure; from written files, from the CLI, and from a tiny run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from normrl.experiments.report import write_report
+
+ROW = "| exp5 | buyer and seller, two policies |"
+FIGURE = "![Experiment 5: multiple agents](figures/exp5.png)"
+
+
+def fake_exp5(out: Path, final_adherence=(0.95, 0.4)) -> None:
+    """``OUT/exp5`` as run_exp5 writes it: 3 chunks, 2 seeds, 2 agents."""
+    (out / "exp5").mkdir(parents=True)
+    first, second = final_adherence
+    curves = {"env_steps": [1000, 2000, 3000], "agents": ["robby", "kobby"],
+              "episode_return": [[[0.1, 0.0], [0.1, 0.0]], [[1.0, 0.5], [0.5, 0.2]],
+                                 [[1.7, 1.3], [0.9, 0.6]]],
+              "adherence_rate": [[1.0, 1.0], [0.92, 0.3], [first, second]],
+              "episode_length": [[50.0, 50.0], [30.0, 45.0], [20.0, 40.0]]}
+    # num_envs x max_steps = 1500: the first chunk (biased towards 1) does not count
+    summary = {"final_adherence_rate": (first + second) / 2, "final_episode_length": 30.0,
+               "final_return": {"robby": 1.3, "kobby": 0.95}, "buyer_alone_optimum": 10.0,
+               "config": {"num_envs": 3, "max_steps": 500, "seeds": 2}}
+    (out / "exp5" / "curves.json").write_text(json.dumps(curves))
+    (out / "exp5" / "summary.json").write_text(json.dumps(summary))
+
+
+def test_exp5_row_and_figure(tmp_path):
+    fake_exp5(tmp_path)
+    report = write_report(tmp_path).read_text()
+    summary_row = next(line for line in report.splitlines()
+                       if line.startswith("| Abstract learning (shaping) |"))
+    assert "paper: Success (multiple agents)<br>ours: exp5: Success (1/2)" in summary_row
+    row = next(line for line in report.splitlines() if line.startswith(ROW))
+    # seed 0 reaches 90% at 2000 steps (1000 is before the unbiased start), seed 1 never
+    assert "| Success | Success (1/2) | yes | 2k median (1/2) | 0.68 (0.40-0.95) |" in row
+    assert "3.00 (2.00-4.00) x (lower bound: buyer alone, 10.0 steps)" in row
+    assert FIGURE in report and "robby 1.30, kobby 0.95" in report
+    assert (tmp_path / "figures" / "exp5.png").stat().st_size > 1000
+
+
+def test_exp5_failed_and_not_run(tmp_path):
+    assert "ours: exp5: not run (`normrl reproduce exp5`)" in write_report(tmp_path).read_text()
+    fake_exp5(tmp_path / "failed", final_adherence=(0.5, 0.4))
+    row = next(line for line in write_report(tmp_path / "failed").read_text().splitlines()
+               if line.startswith(ROW))
+    assert "| Success | Failed (0/2) | **no** |" in row
+
+
+def test_reproduce_exp5_alone_writes_the_report(tmp_path, monkeypatch):
+    from normrl.cli import main
+    from normrl.train import ippo
+
+    calls = []
+
+    def run_exp5(out, **kw):  # the training itself is tested in tests/train/test_ippo.py
+        calls.append(kw)
+        fake_exp5(Path(out).parent)
+        return {}
+
+    monkeypatch.setattr(ippo, "run_exp5", run_exp5)
+    assert main(["reproduce", "exp5", "--seeds", "2", "--out", str(tmp_path)]) == 0
+    assert calls and calls[0]["seeds"] == 2
+    report = (tmp_path / "REPORT.md").read_text()
+    assert ROW in report and FIGURE in report
+
+
+@pytest.mark.slow  # one compile of the two-agent training program (~60 s on 2 cores)
+def test_tiny_exp5_run_is_reported(tmp_path):
+    from normrl.train.config import TrainConfig
+    from normrl.train.ippo import run_exp5
+
+    config = TrainConfig(env="Market-v0", institution="market", view="abstract",
+                         reward="transitions", num_envs=8, num_steps=8, minibatch_size=64,
+                         hidden=(16,), anneal_lr=False)
+    run_exp5(tmp_path / "exp5", seeds=2, steps=8 * 8 * 10, items=3, max_steps=50, plan=1,
+             config=config)
+    report = write_report(tmp_path).read_text()
+    row = next(line for line in report.splitlines() if line.startswith(ROW))
+    assert "lower bound: buyer alone" in row
+    assert FIGURE in report and (tmp_path / "figures" / "exp5.png").exists()
