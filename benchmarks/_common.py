@@ -9,8 +9,17 @@ from pathlib import Path
 
 from normrl._io import write_json_atomic
 from normrl.bench.common import (  # noqa: F401 - the scripts' shared vocabulary
-    StoreWalk, battery_and_drill_masks, describe_machine, machine, median, random_frames,
-    reference_norms, store_setting, store_walk_frames, timed)
+    StoreWalk,
+    battery_and_drill_masks,
+    describe_machine,
+    machine,
+    median,
+    random_frames,
+    reference_norms,
+    store_setting,
+    store_walk_frames,
+    timed,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 SETTING_ARGS = ("institutions/store.yaml", "institutions/store-3.domain.yaml",

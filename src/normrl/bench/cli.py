@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from typing import Any
 
@@ -90,7 +89,7 @@ def _bench(args) -> int:
     from normrl.bench import FULL, QUICK, SECTIONS, run_bench
 
     sizes = QUICK if args.quick else FULL
-    log = lambda line: print(line, file=sys.stderr, flush=True)  # noqa: E731
+    log = lambda line: print(line, file=sys.stderr, flush=True)
     figures = run_bench(sizes, args.only or SECTIONS, log=log)
     if args.plot:
         cost = figures.get("monitor", {}).get("details", {}).get("cost")

@@ -10,7 +10,7 @@ import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -66,9 +66,9 @@ class StoreWalk:
     true atoms, as ``normrl verify`` reads them)."""
 
     SIZE = 12
-    PLACES = {"battery": (2, 3), "drill": (2, 8), "ax": (6, 5), "register": (9, 2),
+    PLACES: ClassVar[dict[str, tuple[int, int]]] = {"battery": (2, 3), "drill": (2, 8), "ax": (6, 5), "register": (9, 2),
               "door": (11, 6)}
-    MOVES = {"forward": (1, 0), "backward": (-1, 0), "left": (0, -1), "right": (0, 1)}
+    MOVES: ClassVar[dict[str, tuple[int, int]]] = {"forward": (1, 0), "backward": (-1, 0), "left": (0, -1), "right": (0, 1)}
 
     def __init__(self, seed: int = 0):
         self.rng = np.random.default_rng(seed)

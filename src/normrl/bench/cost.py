@@ -94,7 +94,8 @@ def cost_vs_length(envs: int = 4096, lengths: Sequence[int] = (10, 50, 200, 1000
         prefix = Prefix(walk[:n])
         repeats = max(5, min(50, int(5000 / n)))
         reference_times[n] = common.timed(
-            lambda: [norm_state(q, prefix, triples) for q, triples in norms], repeats)
+            lambda prefix=prefix: [norm_state(q, prefix, triples) for q, triples in norms],
+            repeats)
     reference = {n: min(ts) for n, ts in reference_times.items()}
     start = time.perf_counter()
     expected = evaluate_prefixes(norms, walk)

@@ -73,7 +73,7 @@ def throughput(envs: int = 4096, steps: int = 2000, repeats: int = 7,
         compiled = jax.jit(fn).lower(masks, frames).compile()
         compile_s = time.perf_counter() - start
         outputs[name] = jax.block_until_ready(compiled(masks, frames))  # warm-up
-        times = common.timed(lambda: jax.block_until_ready(compiled(masks, frames)), repeats)
+        times = common.timed(lambda c=compiled: jax.block_until_ready(c(masks, frames)), repeats)
         med = common.median(times)
         rate = envs * norms * steps / med
         figures["layouts"][name] = {"compile_s": compile_s, "times_s": times, "median_s": med,

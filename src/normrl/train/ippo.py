@@ -19,7 +19,6 @@ ground no behavior of an agent, and are left to the policy to ignore.
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -27,12 +26,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl._io import write_json_atomic
 from normrl.envs.base import batch_step_autoreset
 from normrl.train.config import TrainConfig
 from normrl.train.networks import actor_critic, init_actor_critic
+
 # the vmapped entry points only call trainer.init / trainer.train_chunk: they serve IPPO as well
-from normrl.train.ppo import (PPO, Runner, Transition, add_ended_episodes, gae, init_vmapped,
-                              train_chunk_vmapped)
+from normrl.train.ppo import (
+    PPO,
+    Runner,
+    Transition,
+    add_ended_episodes,
+    gae,
+    init_vmapped,
+    train_chunk_vmapped,
+)
 
 
 class MultiRunner(NamedTuple):
@@ -228,7 +236,7 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
               "episode_return": metrics["episode_return"].tolist(),  # [C, S, A]
               "adherence_rate": metrics["adherence_rate"].tolist(),  # [C, S]
               "episode_length": metrics["episode_length"].tolist()}
-    (out / "curves.json").write_text(json.dumps(curves))
+    write_json_atomic(out / "curves.json", curves)
     final = {"final_adherence_rate": float(metrics["adherence_rate"][-1].mean()),
              "final_episode_length": float(metrics["episode_length"][-1].mean()),
              "final_return": dict(zip(env.agents, metrics["episode_return"][-1].mean(0).tolist())),
@@ -237,7 +245,7 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
         bound = _buyer_alone_bound(env, params, plan, max_steps)
         final["buyer_alone_optimum"] = bound
         final["length_over_bound"] = final["final_episode_length"] / bound
-    (out / "summary.json").write_text(json.dumps(final, indent=2))
+    write_json_atomic(out / "summary.json", final)
     _plot(out / "exp5.png", env_steps, metrics["episode_return"], env.agents)
     return final
 
