@@ -33,7 +33,8 @@ def env_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats:
             key, k_act, k_step = jax.random.split(key, 3)
             actions = jax.random.randint(k_act, action_shape, 0, env.num_actions)
             out = batch_step_autoreset(env, k_step, state, actions, params, reset_ratio)
-            return (out[1], key), out[2].sum()
+            # consume the observation too: XLA would drop an unused one (the sensor rays)
+            return (out[1], key), out[2].sum() + out[0].sum()
 
         _, rewards = jax.lax.scan(body, (state, key), None, length=steps)
         return rewards.sum()

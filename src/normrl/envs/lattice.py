@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 FREE = 0  # cell code of floor; 1 is an obstacle, 2 + o object o
 
@@ -30,6 +31,78 @@ def cast_rays(rays: tuple[jax.Array, jax.Array, jax.Array], ray_length: float,
     return hit_code, hit_dist
 
 
+def absent_to_outside(cells: jax.Array, shape: tuple[int, int]) -> jax.Array:
+    """Absent cells (a negative row) moved past the grid, so that a ``mode="drop"`` scatter
+    drops them: a negative index would wrap around to the far corner instead."""
+    return jnp.where(cells[:, :1] < 0, jnp.asarray(shape, cells.dtype), cells)
+
+
 def chebyshev(cells: jax.Array, pos: jax.Array) -> jax.Array:
     """int32[...]: king-move distance from ``pos`` to each cell (the lattice's metric)."""
     return jnp.max(jnp.abs(cells - pos), axis=-1)
+
+
+class RayCaster:
+    """:func:`cast_rays` for a world whose grid is a static base plus a few cells that change
+    (items, boxes, robots), without building the grid and gathering every ray cell each step.
+
+    What the base alone shows from every cell and heading (the step along each ray of its
+    first non-floor cell, and that cell's code) is tabulated once, in NumPy; so is the step at
+    which each ray crosses each offset from the sensor. A step then reads one row of each table
+    for the sensor's cell and heading, and one entry per changing cell and ray. A changing cell
+    wins over the base at the same step, as writing it into the grid would. Equal to
+    :func:`cast_rays` on the grid with the changing cells written in (tests/envs check it).
+    """
+
+    def __init__(self, rays, ray_length: float, base: np.ndarray):
+        offsets, dist, valid = (np.asarray(a) for a in rays)
+        base = np.asarray(base)
+        h, w = base.shape
+        headings, num_rays, length = valid.shape
+        self.ray_length, self.length = ray_length, length
+        # the base seen from every cell: [H, W, 8, R, L]
+        ys, xs = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+        cell_y = ys[:, :, None, None, None] + offsets[None, None, ..., 0]
+        cell_x = xs[:, :, None, None, None] + offsets[None, None, ..., 1]
+        inside = valid[None, None] & (cell_y >= 0) & (cell_y < h) & (cell_x >= 0) & (cell_x < w)
+        seen = base[np.clip(cell_y, 0, h - 1), np.clip(cell_x, 0, w - 1)]
+        hit = inside & (seen != FREE)
+        first = np.where(hit.any(-1), hit.argmax(-1), length)  # [H, W, 8, R]; L: nothing
+        code = np.take_along_axis(seen, np.minimum(first, length - 1)[..., None], -1)[..., 0]
+        self._static_step = jnp.asarray(first, jnp.int32)
+        self._static_code = jnp.asarray(code, jnp.int32)
+        # the step at which ray (heading, r) crosses offset (dy, dx), L where it does not
+        reach = int(np.abs(offsets).max())
+        self.reach = reach
+        step = np.full((headings, num_rays, 2 * reach + 1, 2 * reach + 1), length, np.int32)
+        for hd in range(headings):
+            for r in range(num_rays):
+                for k in np.flatnonzero(valid[hd, r])[::-1]:  # the first crossing wins
+                    dy, dx = offsets[hd, r, k]
+                    step[hd, r, dy + reach, dx + reach] = k
+        self._step = jnp.asarray(step)
+        # distance at each step, and "missed" past the last one
+        self._dist = jnp.asarray(np.concatenate([dist, np.zeros((headings, num_rays, 1))], -1),
+                                 jnp.float32)
+
+    def cast(self, pos: jax.Array, heading: jax.Array, cells: jax.Array, codes: jax.Array):
+        """``(hit_code int32[R], hit_dist float32[R])`` from cell ``pos`` facing ``heading``,
+        with the changing cells ``cells int[N, 2]`` showing ``codes int[N]`` (a negative row
+        marks an absent one)."""
+        static_step = self._static_step[pos[0], pos[1], heading]  # [R]
+        static_code = self._static_code[pos[0], pos[1], heading]
+        offset = cells - pos
+        near = (cells[:, 0] >= 0) & jnp.all(jnp.abs(offset) <= self.reach, axis=-1)
+        index = jnp.clip(offset + self.reach, 0, 2 * self.reach)
+        steps = self._step[heading][:, index[:, 0], index[:, 1]]  # [R, N]
+        steps = jnp.where(near[None, :], steps, self.length)
+        nearest = jnp.argmin(steps, axis=1)  # the first changing cell on each ray
+        dynamic_step = jnp.min(steps, axis=1)
+        dynamic_first = dynamic_step <= static_step
+        step = jnp.where(dynamic_first, dynamic_step, static_step)
+        code = jnp.where(dynamic_first, codes[nearest].astype(jnp.int32), static_code)
+        missed = step >= self.length
+        rows = jnp.arange(step.shape[0])
+        hit_dist = jnp.where(missed, 1.0,
+                             jnp.minimum(self._dist[heading, rows, step] / self.ray_length, 1.0))
+        return jnp.where(missed, 0, code), hit_dist

@@ -64,7 +64,7 @@ from normrl.envs.factory_yard.types import (
     FactoryParams,
     FactoryState,
 )
-from normrl.envs.lattice import FREE, cast_rays, chebyshev
+from normrl.envs.lattice import FREE, RayCaster, cast_rays, chebyshev
 from normrl.envs.store.env import RAY_LENGTH, RAYS
 from normrl.envs.store.env import default_grounding as store_default
 from normrl.envs.store.generator import ray_table
@@ -109,6 +109,11 @@ class FactoryYardEnv(Environment[FactoryState, FactoryParams]):
         self._is_item = jnp.asarray([o in BOXES for o in objects])
         self._can = jnp.asarray(self.domain.can_matrix()[0])
         self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
+        # the belt is an obstacle where it carries no box: the caster's static part
+        belt_base = np.asarray(self._base).copy()
+        belt_cells = np.asarray(belt)
+        belt_base[belt_cells[:, 0], belt_cells[:, 1]] = 1
+        self._caster = RayCaster(self._rays, RAY_LENGTH, belt_base)
         self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
         self._ray_hits = jax.jit(lambda state: self.cast_rays(self.codes(state), state.pos,
                                                               state.heading))
@@ -171,7 +176,9 @@ class FactoryYardEnv(Environment[FactoryState, FactoryParams]):
         return distance <= 1, distance <= params.near_radius, has
 
     def observe(self, state: FactoryState, params: FactoryParams) -> jax.Array:
-        hit_code, hit_dist = self.cast_rays(self.codes(state), state.pos, state.heading)
+        boxes = self.belt_boxes(state)
+        cells = jnp.where((boxes > 0)[:, None], self._belt, -1)  # a box shows its type
+        hit_code, hit_dist = self._caster.cast(state.pos, state.heading, cells, boxes + 1)
         _, near, has = self.relations(state, params)
         table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
         return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,

@@ -55,7 +55,7 @@ from normrl.envs.base import (
     norm_info,
     sample_grounding,
 )
-from normrl.envs.lattice import cast_rays, chebyshev
+from normrl.envs.lattice import RayCaster, absent_to_outside, cast_rays, chebyshev
 from normrl.envs.market import concurrent
 from normrl.envs.market.generator import LAYOUTS, Layout, sample_market
 from normrl.envs.market.types import (
@@ -145,6 +145,7 @@ class MarketEnv(Environment[MarketState, MarketParams]):
         self._standard_table = jnp.asarray(table)
         self._holds_items = jnp.arange(len(AGENTS)) == ROBBY  # the state has one ``held``
         self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
+        self._caster = RayCaster(self._rays, RAY_LENGTH, np.asarray(self._base))
         self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
         self._ray_hits = jax.jit(lambda cells, pos, heading: jax.vmap(
             self.cast_rays, (None, 0, 0))(self.codes(cells, pos), pos, heading))
@@ -229,8 +230,16 @@ class MarketEnv(Environment[MarketState, MarketParams]):
     def codes(self, item_cell: jax.Array, pos: jax.Array) -> jax.Array:
         """int8[H, W]: the store's codes with the items and both robots placed."""
         items = 2 + jnp.arange(self.num_items, dtype=jnp.int8)
-        codes = self._base.at[item_cell[:, 0], item_cell[:, 1]].set(items, mode="drop")
+        cells = absent_to_outside(item_cell, self._base.shape)
+        codes = self._base.at[cells[:, 0], cells[:, 1]].set(items, mode="drop")
         return codes.at[pos[:, 0], pos[:, 1]].set((2 + self._robot_obj).astype(jnp.int8))
+
+    def changing_cells(self, item_cell: jax.Array, pos: jax.Array):
+        """``(cells int[N, 2], codes int[N])``: what :meth:`codes` writes into the base (the
+        robots last, so they show where they stand), for :class:`RayCaster`."""
+        codes = jnp.concatenate([2 + jnp.arange(self.num_items, dtype=jnp.int32),
+                                 (2 + self._robot_obj).astype(jnp.int32)])
+        return jnp.concatenate([item_cell, pos]), codes
 
     def cast_rays(self, codes: jax.Array, pos: jax.Array, heading: jax.Array):
         return cast_rays(self._rays, RAY_LENGTH, codes, pos, heading)
@@ -258,12 +267,12 @@ class MarketEnv(Environment[MarketState, MarketParams]):
             self._can)
 
     def observe(self, state: MarketState, params: MarketParams) -> jax.Array:
-        codes = self.codes(state.item_cell, state.pos)
+        cells, codes = self.changing_cells(state.item_cell, state.pos)
         _, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
         table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
 
         def one(pos, heading, motion, executed, near, has):
-            hit_code, hit_dist = self.cast_rays(codes, pos, heading)
+            hit_code, hit_dist = self._caster.cast(pos, heading, cells, codes)
             return views.observation(self.view, table=table, hit_code=hit_code,
                                      hit_dist=hit_dist, heading=heading, motion=motion,
                                      executed=executed, near=near, has=has, masks=state.masks,

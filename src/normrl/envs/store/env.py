@@ -54,7 +54,7 @@ import numpy as np
 from normrl.domain import Domain
 from normrl.envs import views
 from normrl.envs.base import Environment, grounding_candidates, norm_info, sample_grounding
-from normrl.envs.lattice import cast_rays, chebyshev
+from normrl.envs.lattice import RayCaster, absent_to_outside, cast_rays, chebyshev
 from normrl.envs.store.generator import (
     FREE,
     LAYOUTS,
@@ -126,6 +126,8 @@ class StoreEnv(Environment[StoreState, StoreParams]):
         self._is_item = jnp.asarray([o in ITEMS_13 for o in objects])
         self._can = jnp.asarray(self.domain.can_matrix()[0])
         self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
+        self._caster = RayCaster(self._rays, RAY_LENGTH, np.asarray(self._base))
+        self._item_codes = 2 + jnp.arange(num_items, dtype=jnp.int32)
         self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
         self._ray_hits = jax.jit(lambda cells, pos, heading: self.cast_rays(
             self.codes(cells), pos, heading))
@@ -184,7 +186,8 @@ class StoreEnv(Environment[StoreState, StoreParams]):
     def codes(self, item_cell: jax.Array) -> jax.Array:
         """int8[H, W] of the current world: FREE, OBSTACLE or 2 + object (items included)."""
         codes = 2 + jnp.arange(self.num_items, dtype=jnp.int8)
-        return self._base.at[item_cell[:, 0], item_cell[:, 1]].set(codes, mode="drop")
+        cells = absent_to_outside(item_cell, self._base.shape)
+        return self._base.at[cells[:, 0], cells[:, 1]].set(codes, mode="drop")
 
     def cast_rays(self, codes: jax.Array, pos: jax.Array, heading: jax.Array):
         """``(hit_code int32[R], hit_dist float32[R])``: the first non-floor cell of each ray."""
@@ -207,7 +210,8 @@ class StoreEnv(Environment[StoreState, StoreParams]):
         return present & (distance <= 1), present & (distance <= near_radius), has
 
     def observe(self, state: StoreState, params: StoreParams) -> jax.Array:
-        hit_code, hit_dist = self.cast_rays(self.codes(state.item_cell), state.pos, state.heading)
+        hit_code, hit_dist = self._caster.cast(state.pos, state.heading, state.item_cell,
+                                               self._item_codes)
         _, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
         table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
         return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,
