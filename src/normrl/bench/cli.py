@@ -22,6 +22,10 @@ _ROWS = (
     ("train", "market_ippo_env_steps_per_s", "IPPO (market) env steps/s", None, None),
     ("train", "matmul_gflops", "fp32 matmul GFLOP/s", None, None),
     ("train", "paper_roofline_fraction", "paper preset / matmul roofline", None, None),
+    ("train", "paper_roofline_env_steps_per_s", "paper preset ceiling at that roofline", None,
+     None),
+    ("train", "fast_roofline_env_steps_per_s", "fast preset ceiling at that roofline", None,
+     None),
     ("sb3", "env_steps_per_s", "SB3 PPO env steps/s", None, None),
     ("sb3", "ratio_fast_vs_sb3", "normrl fast / SB3 env steps/s", 30.0, "min"),
 )

@@ -83,17 +83,24 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
                                updates_per_chunk=2 if quick else 8, multi_agent=True,
                                **EXP5_SETTING)
     fraction = paper["env_steps_per_s"] * paper["flops_per_env_step"] / (gflops * 1e9)
+    # the most env steps/s the matmul rate allows each preset: its FLOPs alone, at peak
+    ceiling = {r["preset"]: gflops * 1e9 / r["flops_per_env_step"] for r in (paper, fast)}
     for r in (paper, fast, market):
         log(f"{r['preset']:>5} preset, {r['env']:>10}: {r['env_steps_per_s']:>10,.0f} env steps/s "
             f"(compile {r['compile_s']:.1f} s; {r['agents']} agent(s), {r['num_envs']} envs x "
             f"{r['num_steps']} steps, hidden {r['hidden']}, {r['epochs']} epochs)")
     log(f"matmul fp32 {gflops:.1f} GFLOP/s; the paper preset runs at {fraction:.0%} of that "
-        f"roofline ({paper['flops_per_env_step']:,} FLOP per env step)")
+        f"roofline ({paper['flops_per_env_step']:,} FLOP per env step); at that rate the "
+        f"network alone allows {ceiling['paper']:,.0f} (paper) and {ceiling['fast']:,.0f} (fast) "
+        "env steps/s")
     return {"paper_env_steps_per_s": paper["env_steps_per_s"],
             "fast_env_steps_per_s": fast["env_steps_per_s"],
             "market_ippo_env_steps_per_s": market["env_steps_per_s"],
             "paper_compile_s": paper["compile_s"], "fast_compile_s": fast["compile_s"],
             "market_ippo_compile_s": market["compile_s"],
             "paper_roofline_fraction": fraction, "matmul_gflops": gflops,
+            "fast_roofline_fraction": fast["env_steps_per_s"] / ceiling["fast"],
+            "paper_roofline_env_steps_per_s": ceiling["paper"],
+            "fast_roofline_env_steps_per_s": ceiling["fast"],
             "paper_target": PAPER_TARGET, "fast_target": FAST_TARGET,
             "runs": {"paper": paper, "fast": fast, "market_ippo": market}}

@@ -45,7 +45,12 @@ import numpy as np
 
 from normrl.domain import Domain
 from normrl.envs import views
-from normrl.envs.base import Environment, grounding_candidates, norm_info, sample_grounding
+from normrl.envs.base import (
+    Environment,
+    grounding_candidates,
+    norm_info,
+    sample_grounding,
+)
 from normrl.envs.factory_yard.generator import parse, sample_episode
 from normrl.envs.factory_yard.types import (
     AGENT,

@@ -53,7 +53,12 @@ import numpy as np
 
 from normrl.domain import Domain
 from normrl.envs import views
-from normrl.envs.base import Environment, grounding_candidates, norm_info, sample_grounding
+from normrl.envs.base import (
+    Environment,
+    grounding_candidates,
+    norm_info,
+    sample_grounding,
+)
 from normrl.envs.lattice import RayCaster, absent_to_outside, cast_rays, chebyshev
 from normrl.envs.store.generator import (
     FREE,
