@@ -124,3 +124,14 @@ def test_sb3_throughput_runs_through_the_gymnasium_adapter():
 
     run = sb3_ppo(steps=64, num_envs=2, n_steps=32)
     assert run["env_steps"] >= 64 and run["env_steps_per_s"] > 0
+
+
+def test_sb3_steps_to_adherence_reports_its_curve():
+    pytest.importorskip("stable_baselines3")
+    from normrl.bench.sb3 import sb3_steps_to_adherence
+
+    run = sb3_steps_to_adherence(max_steps=256, num_envs=2, n_steps=32, window=2,
+                                 log=lambda line: None)
+    assert run["env_steps"] >= 256 and len(run["rollouts"]) >= 4
+    assert all(steps > 0 for steps, _, _ in run["rollouts"])
+    assert run["steps_to_threshold"] is None or run["steps_to_threshold"] <= run["env_steps"]

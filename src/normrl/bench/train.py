@@ -11,18 +11,22 @@ PAPER_TARGET, FAST_TARGET = 40_000, 300_000  # env steps/s (issue 4)
 EXP5_SETTING = {"institution": "market", "view": "abstract", "reward": "transitions"}
 
 
-def matmul_gflops(size: int = 1024, repeats: int = 20) -> float:
-    """The fp32 GFLOP/s of a square matmul, as jitted JAX runs it on this machine."""
+def matmul_gflops(size: int = 1024, repeats: int = 20, rounds: int = 5) -> float:
+    """The fp32 GFLOP/s of a square matmul, as jitted JAX runs it on this machine: the best
+    of ``rounds`` (it is a ceiling; on a shared machine single rounds varied by 2x)."""
     import jax
     import jax.numpy as jnp
 
     a = jnp.ones((size, size), jnp.float32)
     f = jax.jit(lambda x: x @ x)
     f(a).block_until_ready()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        f(a).block_until_ready()
-    return 2 * size**3 * repeats / (time.perf_counter() - start) / 1e9
+    best = float("inf")
+    for _ in range(rounds):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            f(a).block_until_ready()
+        best = min(best, time.perf_counter() - start)
+    return 2 * size**3 * repeats / best / 1e9
 
 
 def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
