@@ -70,8 +70,11 @@ def run_reproduce(args: argparse.Namespace) -> int:
         from normrl.train.ippo import run_exp5
 
         names.remove("exp5")
+        # shaping B (restart_after_violation), the family that learned Experiment 4 best: with
+        # transitions the 13-item market stayed at 0.19 joint adherence after 10 x 2M steps
         config = with_preset(TrainConfig(env="Market-v0", institution="market", view="abstract",
-                                         reward="transitions", preset=budget.preset))
+                                         reward="restart_after_violation",
+                                         preset=budget.preset))
         run_exp5(f"{args.out}/exp5", seeds=budget.seeds, steps=budget.steps or 4_000_000,
                  config=config)
         print(f"reproduce: exp5 written to {args.out}/exp5/ (curves.json, summary.json, exp5.png)")

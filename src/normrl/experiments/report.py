@@ -228,13 +228,18 @@ def _exp5_length(exp5: Exp5Result) -> str:
     return f"{_spread(ratios)} x (lower bound: buyer alone, {bound:.1f} steps)"
 
 
+def _exp5_reward(exp5: Exp5Result) -> str:
+    config = (exp5.summary or {}).get("config", {})
+    return str(config.get("reward", "restart_after_violation"))
+
+
 def _exp5_lines(out: Path, exp5: Exp5Result) -> list[str]:
     lines = ["", f"## {EXP5_TITLE}", "",
              ("Robby (Buyer) and Kobby (Seller) in the market (institution market: the store's "
              "norms plus mustAt(Seller, ReceivePayment, PayPlace) and equals(Pay, "
              "ReceivePayment)), one policy each, trained in parallel by independent PPO "
-             "(abstract view, transitions shaping); each robot gets the shaping of its roles' "
-             "norms and both get the adherence reward (docs/multi_agent.md)."), "",
+             f"(abstract view, {_exp5_reward(exp5)} shaping); each robot gets the shaping of "
+             "its roles' norms and both get the adherence reward (docs/multi_agent.md)."), "",
              f"- `exp5`: {exp5.verdict()}. Paper: {EXP5_PAPER}."]
     if exp5.summary is None or exp5.curves is None:
         return lines

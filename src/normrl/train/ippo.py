@@ -206,7 +206,7 @@ def _pooled(values: np.ndarray, episodes: np.ndarray) -> np.ndarray:
 
 
 def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items: int = 13,
-             reward: str = "transitions", max_steps: int = 2000, plan: int = 8,
+             reward: str = "restart_after_violation", max_steps: int = 2000, plan: int = 8,
              config: TrainConfig | None = None) -> dict[str, Any]:
     """Experiment 5: buyer and seller trained in parallel (abstract view, shaping).
 
