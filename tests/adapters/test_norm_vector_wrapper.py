@@ -78,3 +78,55 @@ def test_vector_wrapper_refusals():
     vec.reset(seed=0)
     with pytest.raises(LabelingError, match=r"unknown behavior \"x\""):
         vec.step(np.zeros(2, int))
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED])
+def test_recorded_episodes_verify_to_the_wrappers_states(mode, tmp_path, capsys):
+    import json
+
+    from normrl.cli import main
+    from normrl.semantics.timeline import read_trajectory
+
+    from .test_norm_wrapper import setting_files
+
+    files = setting_files(tmp_path)
+    envs = SyncVectorEnv([lambda: Corridor(max_steps=12) for _ in range(N_ENVS)],
+                         autoreset_mode=mode)
+    vec = NormVectorWrapper(envs, *files, labeling=batch_label, reward="none",
+                            record=tmp_path / "env{env}-ep{episode}.jsonl")
+    vec.reset(seed=1)
+    rng = np.random.default_rng(1)
+    states: dict[tuple[int, int], list[list[int]]] = {}
+    episode = np.zeros(N_ENVS, int)
+    restarting = np.zeros(N_ENVS, bool)
+    for _ in range(40):
+        _, _, terminated, truncated, info = vec.step(rng.integers(4, size=N_ENVS))
+        for i in np.flatnonzero(~restarting):
+            states.setdefault((i, episode[i]), []).append(info["ns"][i].tolist())
+        done = terminated | truncated
+        if mode == AutoresetMode.DISABLED and done.any():
+            vec.reset(options={"reset_mask": done})
+            restarting = np.zeros(N_ENVS, bool)
+        else:
+            restarting = done
+        episode += done
+    vec.close()  # the unfinished episodes are written too
+    assert len(states) > N_ENVS
+    verdicts = set()
+    for (i, ep), seen in states.items():
+        path = tmp_path / f"env{i}-ep{ep}.jsonl"
+        assert read_trajectory(path, vec.core.domain).steps == len(seen)
+        capsys.readouterr()
+        main(["verify", *files, str(path), "--json"])
+        report = json.loads(capsys.readouterr().out)
+        for n, norm in enumerate(report["norms"]):
+            assert norm["state"] == "nfv"[seen[-1][n]]
+            verdicts.add(norm["state"])
+    assert verdicts >= {"v", "f"}
+
+
+def test_recording_needs_one_file_per_sub_environment(tmp_path):
+    envs = SyncVectorEnv([Corridor] * 2)
+    with pytest.raises(ValueError, match=r"\{env\}"):
+        NormVectorWrapper(envs, *setting_parts(), labeling=batch_label, reward="none",
+                          record=tmp_path / "ep{episode}.jsonl")

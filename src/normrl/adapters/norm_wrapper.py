@@ -334,13 +334,18 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
     with ``reset(options={"reset_mask": ...})`` as for any ending; under ``NEXT_STEP`` the
     norms may only monitor and reward. ``SAME_STEP`` is refused: the observation it returns
     for an ending step already belongs to the next episode, so it cannot be labeled.
+
+    ``record``: a path with an ``{env}`` field (and usually ``{episode}``): each
+    sub-environment's episodes are written as ``normrl verify`` trajectories when they end,
+    as :class:`NormWrapper` writes its own (``{episode}`` counts per sub-environment).
     """
 
     def __init__(self, env: gymnasium.vector.VectorEnv, *parts: Any,
                  setting: Setting | None = None, labeling: BatchLabeling,
                  reward: str = "adherence", terminate_on_adherence: bool | None = None,
                  terminate_on_violation: bool | None = None, observe_norms: bool = False,
-                 agent: str | None = None, reward_params: Any = None):
+                 record: PathLike | None = None, agent: str | None = None,
+                 reward_params: Any = None):
         import jax
         import jax.numpy as jnp
 
@@ -377,6 +382,27 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         self._restarting = np.zeros(n, bool)
         self._steps = np.zeros(n, np.int64)
         self._episodes = np.full(n, -1, np.int64)
+        self.record = None if record is None else str(record)
+        if self.record is not None and "{env" not in self.record:
+            raise ValueError(f"record={self.record!r} needs an {{env}} field (e.g. "
+                             "'runs/env{env}-ep{episode:04d}.jsonl'): every sub-environment "
+                             "records its own episodes")
+        self._frames: list[list[dict[str, np.ndarray]]] = [[] for _ in range(n)]
+
+    def record_path(self, env: int, episode: int) -> Path:
+        """Where episode ``episode`` of sub-environment ``env`` is recorded."""
+        assert self.record is not None
+        return Path(self.record.format(env=env, episode=episode))
+
+    def _flush(self, mask: np.ndarray) -> None:
+        if getattr(self, "record", None) is None:  # also when __init__ refused the env
+            return
+        for i in np.flatnonzero(mask):
+            if self._frames[i]:
+                path = self.record_path(int(i), int(self._episodes[i]))
+                path.parent.mkdir(parents=True, exist_ok=True)
+                write_trajectory(path, self.core.domain, self._frames[i])
+                self._frames[i] = []
 
     def _restart(self, mask: np.ndarray) -> None:
         import jax
@@ -408,6 +434,7 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         mask = options.get("reset_mask")
         mask = np.ones(self.num_envs, bool) if mask is None else np.asarray(mask, bool)
         obs, infos = self.env.reset(seed=seed, options=options)
+        self._flush(mask)  # an episode cut short by the caller's reset
         self._restart(mask)
         self._restarting &= ~mask
         if hasattr(self.labeling, "reset"):
@@ -429,6 +456,9 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
                   core.to_frame(self.labeling, outputs[i], int(self._steps[i]),
                                 int(self._episodes[i])) for i in range(self.num_envs)]
         batch = {cls: np.stack([f[cls] for f in frames]) for cls in empty}
+        if self.record is not None:
+            for i in np.flatnonzero(~restarting):
+                self._frames[i].append(frames[i])
         *state, out = self._advance(*self._state, batch)
         self._state = tuple(state)
         self._steps += 1
@@ -445,9 +475,15 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             ~restarting & ((core.end_on_adherence & info["adheres"])
                            | (core.end_on_violation & (info["cost"] > 0))))
         truncated = np.asarray(truncated, bool)
+        self._flush(terminated | truncated)
         self._restarting = (terminated | truncated) if self.autoreset else np.zeros_like(restarting)
         return (self._observation(obs, ns), np.asarray(reward) + gained, terminated, truncated,
                 info)
+
+
+    def close(self, **kwargs: Any) -> None:
+        self._flush(np.ones(self.num_envs, bool))
+        super().close(**kwargs)
 
 
 __all__ = ["LabelingError", "NormCore", "NormVectorWrapper", "NormWrapper", "NormrlError",
