@@ -382,12 +382,12 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         self._restarting = np.zeros(n, bool)
         self._steps = np.zeros(n, np.int64)
         self._episodes = np.full(n, -1, np.int64)
-        self.record = None if record is None else str(record)
-        if self.record is not None and "{env" not in self.record:
-            raise ValueError(f"record={self.record!r} needs an {{env}} field (e.g. "
+        if record is not None and "{env" not in str(record):
+            raise ValueError(f"record={str(record)!r} needs an {{env}} field (e.g. "
                              "'runs/env{env}-ep{episode:04d}.jsonl'): every sub-environment "
                              "records its own episodes")
         self._frames: list[list[dict[str, np.ndarray]]] = [[] for _ in range(n)]
+        self.record = None if record is None else str(record)
 
     def record_path(self, env: int, episode: int) -> Path:
         """Where episode ``episode`` of sub-environment ``env`` is recorded."""
