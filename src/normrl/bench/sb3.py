@@ -16,7 +16,9 @@ RATIO_TARGET = 30.0
 ENV = "Store3-v0"
 
 
-def sb3_ppo(steps: int, num_envs: int = 16, n_steps: int = 64) -> dict[str, Any]:
+def _sb3_model(num_envs: int, n_steps: int, seed: int):
+    """SB3 PPO with the fast preset's network, epochs and PPO constants on ``num_envs``
+    :class:`~normrl.adapters.gymnasium.GymnasiumEnv` copies of :data:`ENV` in a DummyVecEnv."""
     import torch
     from stable_baselines3 import PPO as SB3PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -29,11 +31,18 @@ def sb3_ppo(steps: int, num_envs: int = 16, n_steps: int = 64) -> dict[str, Any]
     kwargs = {"institution": config.institution, "view": config.view,
               "reward": config.reward, "max_steps": config.max_steps}
     vec = DummyVecEnv([lambda: GymnasiumEnv(ENV, **kwargs) for _ in range(num_envs)])
-    model = SB3PPO("MlpPolicy", vec, n_steps=n_steps, batch_size=256, n_epochs=config.epochs,
-                   learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
-                   ent_coef=config.entropy, clip_range=config.clip,
+    batch_size = min(256, n_steps * num_envs)  # SB3 warns on a partial minibatch
+    model = SB3PPO("MlpPolicy", vec, n_steps=n_steps, batch_size=batch_size,
+                   n_epochs=config.epochs, learning_rate=config.lr, gamma=config.gamma,
+                   gae_lambda=config.gae_lambda, ent_coef=config.entropy,
+                   clip_range=config.clip,
                    policy_kwargs={"net_arch": list(config.hidden),
-                                  "activation_fn": torch.nn.Tanh}, seed=0, verbose=0)
+                                  "activation_fn": torch.nn.Tanh}, seed=seed, verbose=0)
+    return model, config, batch_size
+
+
+def sb3_ppo(steps: int, num_envs: int = 16, n_steps: int = 64) -> dict[str, Any]:
+    model, config, batch_size = _sb3_model(num_envs, n_steps, seed=0)
     warmup = n_steps * num_envs  # one rollout + update: JAX's env step compiles off the clock
     model.learn(total_timesteps=warmup)
     start = time.perf_counter()
@@ -41,7 +50,7 @@ def sb3_ppo(steps: int, num_envs: int = 16, n_steps: int = 64) -> dict[str, Any]
     seconds = time.perf_counter() - start
     done = model.num_timesteps - warmup
     return {"env": ENV, "env_steps": done, "seconds": seconds, "env_steps_per_s": done / seconds,
-            "num_envs": num_envs, "num_steps": n_steps, "batch_size": 256,
+            "num_envs": num_envs, "num_steps": n_steps, "batch_size": batch_size,
             "epochs": config.epochs, "hidden": list(config.hidden)}
 
 
@@ -73,19 +82,7 @@ def sb3_steps_to_adherence(max_steps: int = 500_000, threshold: float = 0.9, see
     episodes that ended in the last ``window`` rollouts (``window x num_envs x n_steps`` env
     steps, 8192 by default: the span of one row of normrl's fast-preset metrics) reaches
     ``threshold`` over at least ``num_envs`` episodes, or ``max_steps`` run out."""
-    import torch
-    from stable_baselines3 import PPO as SB3PPO
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    from normrl.adapters.gymnasium import GymnasiumEnv
-    from normrl.train.config import TrainConfig, with_preset
-
-    config = with_preset(TrainConfig(env=ENV, preset="fast"), {"env"})
-    torch.set_num_threads(1)
-    kwargs = {"institution": config.institution, "view": config.view,
-              "reward": config.reward, "max_steps": config.max_steps}
-    vec = DummyVecEnv([lambda: GymnasiumEnv(ENV, **kwargs) for _ in range(num_envs)])
 
     class Adherence(BaseCallback):
         def __init__(self):
@@ -115,11 +112,7 @@ def sb3_steps_to_adherence(max_steps: int = 500_000, threshold: float = 0.9, see
                     f"over the last {episodes} episodes")
 
     callback = Adherence()
-    model = SB3PPO("MlpPolicy", vec, n_steps=n_steps, batch_size=256, n_epochs=config.epochs,
-                   learning_rate=config.lr, gamma=config.gamma, gae_lambda=config.gae_lambda,
-                   ent_coef=config.entropy, clip_range=config.clip,
-                   policy_kwargs={"net_arch": list(config.hidden),
-                                  "activation_fn": torch.nn.Tanh}, seed=seed, verbose=0)
+    model, _, _ = _sb3_model(num_envs, n_steps, seed)
     start = time.perf_counter()
     model.learn(total_timesteps=max_steps, callback=callback)
     seconds = time.perf_counter() - start
