@@ -56,8 +56,30 @@ EXP5_PAPER = ("both agents learn their normative policies and converge to near-o
               "the buyer, with more norms, collects more reward")
 
 
+class _Verdict:
+    """The report's rule, from ``successes`` (trials at ≥ SUCCESS_ADHERENCE, trials): a
+    setting succeeds when at least half its trials do."""
+
+    not_run = "not run"
+
+    @property
+    def successes(self) -> tuple[int, int] | None:
+        raise NotImplementedError
+
+    @property
+    def success(self) -> bool | None:
+        counts = self.successes
+        return None if counts is None else 2 * counts[0] >= counts[1]
+
+    def verdict(self) -> str:
+        counts = self.successes
+        if counts is None:
+            return self.not_run
+        return f"{'Success' if self.success else 'Failed'} ({counts[0]}/{counts[1]})"
+
+
 @dataclass(frozen=True)
-class Result:
+class Result(_Verdict):
     setting: Setting
     summary: dict[str, Any] | None
     evaluation: dict[str, Any] | None
@@ -71,21 +93,13 @@ class Result:
         trials = self.evaluation["evaluation"]["trials"]
         return sum(t["adherence_rate"] >= SUCCESS_ADHERENCE for t in trials), len(trials)
 
-    @property
-    def success(self) -> bool | None:
-        counts = self.successes
-        return None if counts is None else 2 * counts[0] >= counts[1]
-
-    def verdict(self) -> str:
-        counts = self.successes
-        if counts is None:
-            return "not run"
-        return f"{'Success' if self.success else 'Failed'} ({counts[0]}/{counts[1]})"
 
 
 @dataclass(frozen=True)
-class Exp5Result:
+class Exp5Result(_Verdict):
     """``OUT/exp5``: the summary and per-chunk curves of :func:`normrl.train.ippo.run_exp5`."""
+
+    not_run = "not run (`normrl reproduce exp5`)"
 
     summary: dict[str, Any] | None
     curves: dict[str, Any] | None
@@ -103,16 +117,6 @@ class Exp5Result:
             return None
         return sum(t["final_adherence"] >= SUCCESS_ADHERENCE for t in trials), len(trials)
 
-    @property
-    def success(self) -> bool | None:
-        counts = self.successes
-        return None if counts is None else 2 * counts[0] >= counts[1]
-
-    def verdict(self) -> str:
-        counts = self.successes
-        if counts is None:
-            return "not run (`normrl reproduce exp5`)"
-        return f"{'Success' if self.success else 'Failed'} ({counts[0]}/{counts[1]})"
 
 
 def load_exp5(out: Path) -> Exp5Result:
