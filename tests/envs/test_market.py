@@ -39,10 +39,11 @@ def staged(**kw):
 
 
 def run(step, params, state, actions):
+    """Step the joint ``actions`` in turn: ``[(state, reward, terminated, info)]`` (on host)."""
     out = []
     for a in actions:
         _, state, reward, terminated, _truncated, info = step(KEY, state, jnp.asarray(a), params)
-        out.append((state, np.asarray(reward), bool(terminated), info))
+        out.append((state, np.asarray(reward), bool(terminated), jax.device_get(info)))
     return out
 
 

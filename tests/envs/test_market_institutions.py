@@ -15,6 +15,8 @@ from normrl.envs.market import make_market
 from normrl.envs.market.types import BUMP, KOBBY, ROBBY
 from normrl.semantics.reference import GroundedTriple, evaluate_prefixes
 
+from .test_market import run
+
 KEY = jax.random.key(0)
 PENALTY = 1e-4
 # standard actions (tests/envs/test_market.py): Robby forward backward left right wait pick
@@ -43,12 +45,6 @@ def staged(**kw):
     return env, params, step, state
 
 
-def run(step, params, state, actions):
-    out = []
-    for a in actions:
-        _, state, reward, terminated, _truncated, info = step(KEY, state, jnp.asarray(a), params)
-        out.append((state, np.asarray(reward), bool(terminated), jax.device_get(info)))
-    return out
 
 
 def grounded(institution, masks):
