@@ -6,7 +6,44 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.envs import views
+from normrl.envs.base import Environment, Params, State
+
 FREE = 0  # cell code of floor; 1 is an obstacle, 2 + o object o
+
+
+class LatticeWorld(Environment[State, Params]):
+    """What the lattice worlds share: the sizes and action names of both views, from the
+    class's ``BEHAVIOR_NAMES``, ``MOVEMENT_BEHAVIORS`` and ``NUM_RAYS`` and the instance's
+    ``view``, ``institution`` and ``domain``; ``default_params`` is ``make_params()``."""
+
+    BEHAVIOR_NAMES: tuple[str, ...] = ()
+    MOVEMENT_BEHAVIORS: tuple[int, ...] = ()
+    NUM_RAYS: int = 7
+
+    @property
+    def num_arts(self) -> int:
+        return len(self.institution.arts)
+
+    @property
+    def observation_size(self) -> int:
+        return views.observation_size(
+            self.view, rays=self.NUM_RAYS, num_objects=len(self.domain.objects),
+            num_behaviors=len(self.BEHAVIOR_NAMES), num_arts=self.num_arts,
+            num_acts=len(self.institution.acts))
+
+    @property
+    def num_actions(self) -> int:
+        return views.num_actions(self.view, len(self.BEHAVIOR_NAMES), self.MOVEMENT_BEHAVIORS,
+                                 len(self.institution.acts))
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return views.action_names(self.view, self.BEHAVIOR_NAMES, self.MOVEMENT_BEHAVIORS,
+                                  self.institution.acts)
+
+    def default_params(self) -> Params:
+        return self.make_params()
 
 
 def cast_rays(rays: tuple[jax.Array, jax.Array, jax.Array], ray_length: float,

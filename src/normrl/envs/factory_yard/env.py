@@ -46,7 +46,6 @@ import numpy as np
 from normrl.domain import Domain
 from normrl.envs import views
 from normrl.envs.base import (
-    Environment,
     grounding_candidates,
     norm_info,
     sample_grounding,
@@ -69,7 +68,7 @@ from normrl.envs.factory_yard.types import (
     FactoryParams,
     FactoryState,
 )
-from normrl.envs.lattice import FREE, RayCaster, cast_rays, chebyshev
+from normrl.envs.lattice import FREE, LatticeWorld, RayCaster, cast_rays, chebyshev
 from normrl.envs.store.env import RAY_LENGTH, RAYS
 from normrl.envs.store.env import default_grounding as store_default
 from normrl.envs.store.generator import ray_table
@@ -94,8 +93,10 @@ def default_grounding(institution: Institution) -> Grounding:
     return store_default(institution, DEFAULT_GROUNDING)
 
 
-class FactoryYardEnv(Environment[FactoryState, FactoryParams]):
+class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
     """The factory yard for one institution and view."""
+
+    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS, NUM_RAYS = BEHAVIORS, MOVEMENT, RAYS
 
     name = "FactoryYard"
 
@@ -123,21 +124,9 @@ class FactoryYardEnv(Environment[FactoryState, FactoryParams]):
         self._ray_hits = jax.jit(lambda state: self.cast_rays(self.codes(state), state.pos,
                                                               state.heading))
 
-    num_arts = property(lambda self: len(self.institution.arts))
-    observation_size = property(lambda self: views.observation_size(
-        self.view, rays=RAYS, num_objects=len(self.domain.objects), num_behaviors=len(BEHAVIORS),
-        num_arts=self.num_arts, num_acts=len(self.institution.acts)))
-    num_actions = property(lambda self: views.num_actions(self.view, len(BEHAVIORS), MOVEMENT,
-                                                          len(self.institution.acts)))
-    action_names = property(lambda self: views.action_names(self.view, BEHAVIORS, MOVEMENT,
-                                                            self.institution.acts))
-
     def default_grounding(self) -> Grounding:
         """The paper's grounding of this domain, restricted to the institution's names."""
         return default_grounding(self.institution)
-
-    def default_params(self) -> FactoryParams:
-        return self.make_params()
 
     def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
                     weights: Sequence[float] | None = None, reward_family: str = "adherence",

@@ -50,12 +50,17 @@ import numpy as np
 from normrl.domain import Domain
 from normrl.envs import views
 from normrl.envs.base import (
-    Environment,
     grounding_candidates,
     norm_info,
     sample_grounding,
 )
-from normrl.envs.lattice import RayCaster, absent_to_outside, cast_rays, chebyshev
+from normrl.envs.lattice import (
+    LatticeWorld,
+    RayCaster,
+    absent_to_outside,
+    cast_rays,
+    chebyshev,
+)
 from normrl.envs.market import concurrent
 from normrl.envs.market.generator import LAYOUTS, Layout, sample_market
 from normrl.envs.market.types import (
@@ -106,12 +111,13 @@ def market_domain(num_items: int) -> Domain:
                   {"has": ("agent", "object"), "near": ("agent", "object")})
 
 
-class MarketEnv(Environment[MarketState, MarketParams]):
+class MarketEnv(LatticeWorld[MarketState, MarketParams]):
     """The market for one institution, size and view (these fix the array shapes), and any
     extra institutions monitored on the same trajectory (:mod:`.concurrent`)."""
 
     num_agents = len(AGENTS)
     agents = AGENTS
+    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS, NUM_RAYS = BEHAVIORS, MOVEMENT, RAYS
 
     def __init__(self, institution: Institution, num_items: int = 13,
                  view: views.View = "standard", extras: Sequence[Institution] = ()):
@@ -152,21 +158,11 @@ class MarketEnv(Environment[MarketState, MarketParams]):
 
     # -- sizes and names ------------------------------------------------------------------
     @property
-    def num_arts(self) -> int:
-        return len(self.institution.arts)
-
-    @property
-    def observation_size(self) -> int:
-        return views.observation_size(self.view, rays=RAYS, num_objects=len(self.domain.objects),
-                                      num_behaviors=len(BEHAVIORS), num_arts=self.num_arts,
-                                      num_acts=len(self.institution.acts))
-
-    @property
     def num_actions(self) -> int:
         """Actions per robot (the larger robot's count; see :attr:`valid_actions`)."""
         if self.view == "standard":
             return int(self._standard_table.shape[1])
-        return views.num_actions(self.view, len(BEHAVIORS), MOVEMENT, len(self.institution.acts))
+        return super().num_actions
 
     @property
     def valid_actions(self) -> np.ndarray:
@@ -190,9 +186,6 @@ class MarketEnv(Environment[MarketState, MarketParams]):
     # -- params ---------------------------------------------------------------------------
     def default_grounding(self) -> Grounding:
         return default_grounding(self.institution, DEFAULT_GROUNDING)
-
-    def default_params(self) -> MarketParams:
-        return self.make_params()
 
     @property
     def monitors(self) -> tuple[Monitor, ...]:

@@ -54,12 +54,17 @@ import numpy as np
 from normrl.domain import Domain
 from normrl.envs import views
 from normrl.envs.base import (
-    Environment,
     grounding_candidates,
     norm_info,
     sample_grounding,
 )
-from normrl.envs.lattice import RayCaster, absent_to_outside, cast_rays, chebyshev
+from normrl.envs.lattice import (
+    LatticeWorld,
+    RayCaster,
+    absent_to_outside,
+    cast_rays,
+    chebyshev,
+)
 from normrl.envs.store.generator import (
     FREE,
     LAYOUTS,
@@ -110,8 +115,10 @@ def default_grounding(institution: Institution, defaults=DEFAULT_GROUNDING) -> G
                                 for part, entries in defaults.items()})
 
 
-class StoreEnv(Environment[StoreState, StoreParams]):
+class StoreEnv(LatticeWorld[StoreState, StoreParams]):
     """The store world for one institution, size and view (these fix the array shapes)."""
+
+    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS, NUM_RAYS = BEHAVIORS, MOVEMENT, RAYS
 
     def __init__(self, institution: Institution, num_items: int = 13,
                  view: views.View = "standard"):
@@ -137,32 +144,10 @@ class StoreEnv(Environment[StoreState, StoreParams]):
         self._ray_hits = jax.jit(lambda cells, pos, heading: self.cast_rays(
             self.codes(cells), pos, heading))
 
-    # -- sizes and names ------------------------------------------------------------------
-    @property
-    def num_arts(self) -> int:
-        return len(self.institution.arts)
-
-    @property
-    def observation_size(self) -> int:
-        return views.observation_size(self.view, rays=RAYS, num_objects=len(self.domain.objects),
-                                      num_behaviors=len(BEHAVIORS), num_arts=self.num_arts,
-                                      num_acts=len(self.institution.acts))
-
-    @property
-    def num_actions(self) -> int:
-        return views.num_actions(self.view, len(BEHAVIORS), MOVEMENT, len(self.institution.acts))
-
-    @property
-    def action_names(self) -> tuple[str, ...]:
-        return views.action_names(self.view, BEHAVIORS, MOVEMENT, self.institution.acts)
-
     # -- params ---------------------------------------------------------------------------
     def default_grounding(self) -> Grounding:
         """The paper's grounding of this domain, restricted to the institution's names."""
         return default_grounding(self.institution)
-
-    def default_params(self) -> StoreParams:
-        return self.make_params()
 
     def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
                     weights: Sequence[float] | None = None, reward_family: str = "adherence",
