@@ -40,7 +40,19 @@ def _reset_info(ns: np.ndarray) -> dict[str, Any]:
     return {"ns": ns, "cost": (ns == 2).sum(-1), "adheres": (ns == 1).all(-1)}
 
 
-class GymnasiumEnv(gymnasium.Env):
+class _KeyStream:
+    """A JAX key per call, split off ``self._key`` (both adapters keep their RNG this way)."""
+
+    _key: Any
+
+    def _next_key(self):
+        import jax
+
+        self._key, key = jax.random.split(self._key)
+        return key
+
+
+class GymnasiumEnv(_KeyStream, gymnasium.Env):
     """One normrl environment; seeding goes through ``reset(seed=...)`` as usual."""
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 8}
@@ -59,11 +71,6 @@ class GymnasiumEnv(gymnasium.Env):
         self._key = jax.random.key(0)
         self._state = None
 
-    def _next_key(self):
-        import jax
-
-        self._key, key = jax.random.split(self._key)
-        return key
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         import jax
@@ -89,7 +96,7 @@ class GymnasiumEnv(gymnasium.Env):
         return self.env.render(self._state)
 
 
-class GymnasiumVectorEnv(gymnasium.vector.VectorEnv):
+class GymnasiumVectorEnv(_KeyStream, gymnasium.vector.VectorEnv):
     """``num_envs`` copies stepped together by one jitted, vmapped ``step_autoreset``."""
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -111,11 +118,6 @@ class GymnasiumVectorEnv(gymnasium.vector.VectorEnv):
         self._key = jax.random.key(0)
         self._state = None
 
-    def _next_key(self):
-        import jax
-
-        self._key, key = jax.random.split(self._key)
-        return key
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         import jax
