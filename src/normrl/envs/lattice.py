@@ -8,6 +8,7 @@ import numpy as np
 
 from normrl.envs import views
 from normrl.envs.base import Environment, Params, State
+from normrl.rewards import norm_reward
 
 FREE = 0  # cell code of floor; 1 is an obstacle, 2 + o object o
 
@@ -44,6 +45,21 @@ class LatticeWorld(Environment[State, Params]):
 
     def default_params(self) -> Params:
         return self.make_params()
+
+    @staticmethod
+    def one_agent_frame(active, used, at, has, near) -> dict:
+        """A one-agent world's frame: every class with an agent axis of one."""
+        return {"active": active[None], "used": used[None], "at": at[None],
+                "has": has[None], "near": near[None]}
+
+    def judge(self, state, params, frame: dict):
+        """The norm half of a step: the monitor's update on ``frame``, then the norm reward.
+        ``(monitor, ns, final, carry, reward, terminated)``."""
+        monitor, ns, final = self.monitor.step(state.monitor, frame)
+        carry, reward, terminated = norm_reward(
+            params.reward, state.carry, state.ns, ns, self.monitor.norm_agents(state.masks),
+            jnp.any(state.masks.role, axis=0))
+        return monitor, ns, final, carry, reward, terminated
 
 
 def cast_rays(rays: tuple[jax.Array, jax.Array, jax.Array], ray_length: float,

@@ -75,7 +75,7 @@ from normrl.envs.store.generator import ray_table
 from normrl.envs.store.types import DIRECTIONS
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
-from normrl.rewards import RewardParams, norm_reward, reward_init
+from normrl.rewards import RewardParams, reward_init
 from normrl.semantics.monitor import Monitor
 
 DEFAULT_GROUNDING = {"roles": {"Buyer": [AGENT]},
@@ -233,12 +233,8 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
         used = jnp.zeros((len(BEHAVIORS), len(self.domain.objects)), bool)
         used = used.at[LIFT, kind].set(active[LIFT], mode="drop")
         used = used.at[LEAVE, self.hatch_obj].set(active[LEAVE] & at[self.hatch_obj])
-        frame = {"active": active[None], "used": used[None], "at": at[None],
-                 "has": has[None], "near": near[None]}
-        monitor, ns, final = self.monitor.step(state.monitor, frame)
-        carry, reward, terminated = norm_reward(
-            params.reward, state.carry, state.ns, ns, self.monitor.norm_agents(state.masks),
-            jnp.any(state.masks.role, axis=0))
+        frame = self.one_agent_frame(active, used, at, has, near)
+        monitor, ns, final, carry, reward, terminated = self.judge(state, params, frame)
         truncated = (t >= params.max_steps) & ~terminated
         nxt = nxt.replace(busy=moves, gate_open=state.gate_open | active[OPEN_GATE],
                           motion=pos - state.pos, executed=state.executed | active,

@@ -91,7 +91,7 @@ from normrl.envs.store.types import (
 )
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
-from normrl.rewards import RewardParams, norm_reward, reward_init
+from normrl.rewards import RewardParams, reward_init
 from normrl.semantics.monitor import Monitor
 
 RAYS, RAY_LENGTH = 7, 12.0
@@ -250,12 +250,8 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
         used = jnp.zeros((len(BEHAVIORS), num_objects), bool)
         used = used.at[PICK, picked].set(active[PICK])
         used = used.at[TRANSFER, self.register_obj].set(active[TRANSFER] & at[self.register_obj])
-        frame = {"active": active[None], "used": used[None], "at": at[None],
-                 "has": has[None], "near": near[None]}
-        monitor, ns, final = self.monitor.step(state.monitor, frame)
-        carry, reward, terminated = norm_reward(
-            params.reward, state.carry, state.ns, ns, self.monitor.norm_agents(state.masks),
-            jnp.any(state.masks.role, axis=0))
+        frame = self.one_agent_frame(active, used, at, has, near)
+        monitor, ns, final, carry, reward, terminated = self.judge(state, params, frame)
         t = state.t + 1
         truncated = (t >= params.max_steps) & ~terminated
         state = StoreState(
