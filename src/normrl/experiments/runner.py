@@ -85,7 +85,7 @@ class Reproduce:
         if "log_every" not in explicit:
             config = dataclasses.replace(
                 config, log_every=max(1, min(10, config.num_updates // LOG_ROWS)))
-        return config.validate()
+        return config.resolved().validate()
 
     def run(self, names: Sequence[str]) -> list[Done]:
         started = time.time()

@@ -66,6 +66,8 @@ class TrainConfig:
     """Gradient clipping by global norm."""
     hidden: tuple[int, ...] = (256, 256, 256)
     """Hidden layer sizes of actor and critic."""
+    precision: Literal["auto", "float32", "bfloat16"] = "auto"
+    """Training matmuls: bfloat16 operands with f32 weights and sums, or float32; auto: bf16 where native."""
     max_steps: int = 2000
     """Episode time limit."""
     reset_ratio: int = 1
@@ -103,6 +105,12 @@ class TrainConfig:
         if not self.hidden:
             raise NormrlError("--hidden needs at least one layer size")
         return self
+
+    def resolved(self) -> TrainConfig:
+        """This config with ``precision`` made concrete for this machine (what a run records)."""
+        from normrl.train.networks import resolve_precision
+
+        return dataclasses.replace(self, precision=resolve_precision(self.precision))
 
     def to_json(self) -> dict[str, Any]:
         return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v

@@ -19,6 +19,7 @@ ground no behavior of an agent, and are left to the policy to ignore.
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -103,9 +104,10 @@ class IPPO:
 
     def _policy(self, params, obs: jax.Array):
         """Per agent on its own observation: ``(logits [A, E, n], value [A, E])``."""
+        network = partial(actor_critic, precision=self.config.precision)
         if self.shared:
-            return actor_critic(params, self._inputs(obs))
-        return jax.vmap(actor_critic)(params, self._inputs(obs))
+            return network(params, self._inputs(obs))
+        return jax.vmap(network)(params, self._inputs(obs))
 
     def _learn(self, runner: MultiRunner, batch: Transition, advantages, targets):
         """PPO's own update, per agent (vmapped) or on all agents' samples (shared)."""
@@ -225,7 +227,7 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
     base = config or with_preset(TrainConfig(  # type: ignore[arg-type]
         env="Market-v0", institution="market", view="abstract", reward=reward))
     config = dataclasses.replace(base, total_steps=steps, seeds=seeds, max_steps=max_steps,
-                                 env="Market-v0").validate()
+                                 env="Market-v0").resolved().validate()
     env, params = make_market(institution=config.institution, items=items, view=config.view,
                               reward=config.reward, max_steps=max_steps)
     _, metrics = train_seeds(config, env, params, seeds)

@@ -4,10 +4,36 @@ which also makes checkpoints a flat list of named arrays)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cache
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
+
+Precision = Literal["auto", "float32", "bfloat16"]
+
+
+@cache
+def native_bf16() -> bool:
+    """Whether bf16 matmuls run natively here: a GPU or TPU, or an x86 CPU with AVX512-BF16 or
+    AMX (elsewhere XLA emulates them, slower than f32)."""
+    if jax.default_backend() in ("gpu", "tpu"):
+        return True
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            flags = next((line for line in cpuinfo if line.startswith("flags")), "").split()
+    except OSError:
+        return False
+    return "avx512_bf16" in flags or "amx_bf16" in flags
+
+
+def resolve_precision(precision: Precision) -> Literal["float32", "bfloat16"]:
+    """``auto``: bfloat16 where it is native (:func:`native_bf16`), else float32."""
+    if precision == "auto":
+        return "bfloat16" if native_bf16() else "float32"
+    return precision
 
 
 def _scaled_normal(key, shape, scale):
@@ -30,10 +56,49 @@ def init_mlp(key: jax.Array, sizes: Sequence[int], last_scale: float) -> list[di
     return layers
 
 
-def apply_mlp(layers: list[dict], x: jax.Array) -> jax.Array:
+def _materialised_transpose(a: jax.Array) -> jax.Array:
+    # XLA folds a plain transpose into the dot as a transposed operand, and its CPU backend
+    # then upcasts a bf16 dot to f32 (half the speed); a physical copy keeps the dot in bf16.
+    rows, cols = a.shape
+    return lax.optimization_barrier(jnp.swapaxes(a.reshape(rows, cols, 1), 0, 1).reshape(cols, rows))
+
+
+@jax.custom_vjp
+def bf16_matmul(x: jax.Array, w: jax.Array) -> jax.Array:
+    """``x @ w`` with bf16 operands and f32 accumulation, forward and backward (the weights
+    and everything outside the matmuls stay f32)."""
+    return jnp.dot(x.astype(jnp.bfloat16), w.astype(jnp.bfloat16),
+                   preferred_element_type=jnp.float32)
+
+
+def _bf16_matmul_fwd(x, w):
+    xb, wb = x.astype(jnp.bfloat16), w.astype(jnp.bfloat16)
+    return jnp.dot(xb, wb, preferred_element_type=jnp.float32), (xb, wb)
+
+
+def _bf16_matmul_bwd(residuals, grad):
+    xb, wb = residuals
+    gb = grad.astype(jnp.bfloat16)
+    grad_x = lax.dot_general(gb, wb, (((1,), (1,)), ((), ())), preferred_element_type=jnp.float32)
+    grad_w = jnp.dot(_materialised_transpose(xb), gb, preferred_element_type=jnp.float32)
+    return grad_x, grad_w
+
+
+bf16_matmul.defvjp(_bf16_matmul_fwd, _bf16_matmul_bwd)
+
+
+def _matmul(x: jax.Array, w: jax.Array, precision: Precision) -> jax.Array:
+    if resolve_precision(precision) == "float32":
+        return x @ w
+    # the custom rule is written for one [batch, in] matrix; other ranks go through a reshape
+    lead = x.shape[:-1]
+    return bf16_matmul(x.reshape(-1, x.shape[-1]), w).reshape(lead + (w.shape[-1],))
+
+
+def apply_mlp(layers: list[dict], x: jax.Array, precision: Precision = "float32") -> jax.Array:
     for layer in layers[:-1]:
-        x = jnp.tanh(x @ layer["w"] + layer["b"])
-    return x @ layers[-1]["w"] + layers[-1]["b"]
+        x = jnp.tanh(_matmul(x, layer["w"], precision) + layer["b"])
+    return _matmul(x, layers[-1]["w"], precision) + layers[-1]["b"]
 
 
 def init_actor_critic(key: jax.Array, obs_size: int, num_actions: int,
@@ -43,9 +108,11 @@ def init_actor_critic(key: jax.Array, obs_size: int, num_actions: int,
             "critic": init_mlp(critic_key, [obs_size, *hidden, 1], 1.0)}
 
 
-def actor_critic(params: dict, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """``(logits [..., num_actions], value [...])``."""
-    return apply_mlp(params["actor"], obs), apply_mlp(params["critic"], obs)[..., 0]
+def actor_critic(params: dict, obs: jax.Array,
+                 precision: Precision = "float32") -> tuple[jax.Array, jax.Array]:
+    """``(logits [..., num_actions], value [...])``; ``precision`` is that of the matmuls."""
+    return (apply_mlp(params["actor"], obs, precision),
+            apply_mlp(params["critic"], obs, precision)[..., 0])
 
 
 def flops_per_forward(obs_size: int, num_actions: int, hidden: Sequence[int]) -> int:

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import optax
 
 from normrl.train.config import TrainConfig
-from normrl.train.networks import actor_critic, init_actor_critic
+from normrl.train.networks import actor_critic, apply_mlp, init_actor_critic
 
 
 class Runner(NamedTuple):
@@ -58,8 +58,8 @@ class PPO:
         c = config
         schedule = (optax.linear_schedule(c.lr, 0.0, c.num_updates * c.epochs * c.num_minibatches)
                     if c.anneal_lr else c.lr)
-        self.optimizer = optax.chain(optax.clip_by_global_norm(c.max_grad_norm),
-                                     optax.adam(schedule, eps=1e-5))
+        self.optimizer = optax.flatten(optax.chain(optax.clip_by_global_norm(c.max_grad_norm),
+                                                   optax.adam(schedule, eps=1e-5)))
 
     # ---- setup -------------------------------------------------------------------------
     def init(self, key: jax.Array) -> Runner:
@@ -86,14 +86,16 @@ class PPO:
         def one_step(carry, _):
             runner, stats = carry
             key, action_key, step_key = jax.random.split(runner.key, 3)
-            logits, value = actor_critic(runner.params, runner.obs)
+            logits = apply_mlp(runner.params["actor"], runner.obs, c.precision)
             action = jax.random.categorical(action_key, logits)
             log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[:, None], 1)[:, 0]
             obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
                 env, step_key, runner.env_state, action, self.env_params, c.reset_ratio)
             reward = _scalar_reward(reward).astype(jnp.float32)
             done = terminated | truncated
-            transition = Transition(runner.obs, action, log_prob, value, reward, done)
+            # values come after the scan, in one batched critic pass over every observation
+            transition = Transition(runner.obs, action, log_prob, jnp.zeros_like(reward),
+                                    reward, done)
             ep_return = runner.episode_return + reward
             ep_length = runner.episode_length + 1
             stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
@@ -103,7 +105,9 @@ class PPO:
             return (runner, stats), transition
 
         (runner, stats), batch = jax.lax.scan(one_step, (runner, zero_stats), None, c.num_steps)
-        _, last_value = actor_critic(runner.params, runner.obs)
+        values = apply_mlp(runner.params["critic"], jnp.concatenate([batch.obs, runner.obs[None]]),
+                           c.precision)[..., 0]
+        batch, last_value = batch._replace(value=values[:-1]), values[-1]
         advantages, targets = gae(batch, last_value, c.gamma, c.gae_lambda)
         runner, losses = self._learn(runner, batch, advantages, targets)
         count = jnp.maximum(stats["episodes"], 1.0)
@@ -129,7 +133,7 @@ class PPO:
 
         def loss_fn(params, minibatch):
             (tr, adv, target) = minibatch
-            logits, value = actor_critic(params, tr.obs)
+            logits, value = actor_critic(params, tr.obs, c.precision)
             log_probs = jax.nn.log_softmax(logits)
             log_prob = jnp.take_along_axis(log_probs, tr.action[:, None], 1)[:, 0]
             ratio = jnp.exp(log_prob - tr.log_prob)
@@ -202,12 +206,21 @@ def gae(batch: Transition, last_value: jax.Array, gamma: float, lam: float):
     return advantages, advantages + batch.value
 
 
+def over_seeds(fn, *args):
+    """``jax.vmap(fn)(*args)`` over the leading seed axis; one seed runs unbatched (a vmap of
+    size 1 turns every matmul into a batched one, which XLA's CPU backend runs ~20% slower)."""
+    if jax.tree.leaves(args)[0].shape[0] == 1:
+        squeezed = jax.tree.map(lambda x: x[0], args)
+        return jax.tree.map(lambda x: x[None], fn(*squeezed))
+    return jax.vmap(fn)(*args)
+
+
 @partial(jax.jit, static_argnums=(0, 2))
 def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int):
     """``num_updates`` updates of every trial at once (a leading seed axis on ``runners``)."""
-    return jax.vmap(lambda r: trainer.train_chunk(r, num_updates))(runners)
+    return over_seeds(lambda r: trainer.train_chunk(r, num_updates), runners)
 
 
 @partial(jax.jit, static_argnums=0)
 def init_vmapped(trainer: PPO, keys: jax.Array) -> Runner:
-    return jax.vmap(trainer.init)(keys)
+    return over_seeds(trainer.init, keys)

@@ -92,6 +92,8 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
     elif checkpoint_path.exists():
         raise NormrlError(f"{out} already holds a run; pass --resume to continue it or choose "
                           "another --out")
+    else:  # the checkpoint records the precision that ran, so a resume runs the same
+        config = config.resolved()
     out.mkdir(parents=True, exist_ok=True)
     env, _ = make_env(config)
     trainer = trainer_for(config)
