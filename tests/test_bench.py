@@ -116,6 +116,17 @@ def test_training_throughput_counts_env_steps(env_id, multi_agent):
     assert run["agents"] == (2 if multi_agent else 1)
     # FLOPs per env step grow with the agents: each has its own network
     assert run["flops_per_env_step"] > 0
+    assert run["precision"] in ("float32", "bfloat16")  # auto, resolved for this machine
+
+
+def test_training_throughput_keeps_an_explicit_precision_and_matmul_rates():
+    from normrl.bench.train import matmul_gflops, preset_throughput
+
+    run = preset_throughput("fast", chunks=1, updates_per_chunk=1, num_envs=8, num_steps=8,
+                            minibatch_size=32, hidden=(8,), precision="float32")
+    assert run["precision"] == "float32"
+    for dtype in ("float32", "bfloat16"):
+        assert matmul_gflops(size=64, repeats=1, rounds=1, dtype=dtype) > 0
 
 
 def test_sb3_throughput_runs_through_the_gymnasium_adapter():
