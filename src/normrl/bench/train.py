@@ -35,7 +35,7 @@ def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
                       updates_per_chunk: int = 4, multi_agent: bool = False,
                       **overrides: Any) -> dict[str, Any]:
     """One trial of ``preset`` (its defaults, except ``overrides``): the first chunk of
-    updates compiles, the next ``chunks`` are timed."""
+    updates compiles, the next ``chunks`` are timed one by one (the figure: the best)."""
     import jax
 
     from normrl.train.config import TrainConfig, with_preset
@@ -57,16 +57,22 @@ def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
     runners, _ = train_chunk_vmapped(trainer, runners, updates_per_chunk)
     jax.block_until_ready(runners)
     compile_s = time.perf_counter() - start
-    start = time.perf_counter()
+    seconds = []
     for _ in range(chunks):
+        start = time.perf_counter()
         runners, _ = train_chunk_vmapped(trainer, runners, updates_per_chunk)
-    jax.block_until_ready(runners)
-    seconds = time.perf_counter() - start
-    steps = chunks * updates_per_chunk * config.batch_size
+        jax.block_until_ready(runners)
+        seconds.append(time.perf_counter() - start)
+    chunk_steps = updates_per_chunk * config.batch_size
+    steps = chunks * chunk_steps
     agents = int(getattr(env, "num_agents", 1))
     forward = flops_per_forward(env.observation_size, env.num_actions, config.hidden)
     return {"env": env_id, "preset": preset, "precision": config.precision,
-            "env_steps_per_s": steps / seconds,
+            # best chunk, as the other sections take the best of their rounds: a shared
+            # machine only ever slows a chunk down; the mean is kept beside it
+            "env_steps_per_s": chunk_steps / min(seconds),
+            "mean_env_steps_per_s": steps / sum(seconds),
+            "chunk_seconds": seconds,
             "compile_s": compile_s, "timed_env_steps": steps, "hidden": list(config.hidden),
             "num_envs": config.num_envs, "num_steps": config.num_steps, "epochs": config.epochs,
             "agents": agents, "flops_per_env_step": forward * (1 + 3 * config.epochs) * agents,
