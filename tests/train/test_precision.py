@@ -94,7 +94,7 @@ def test_precision_is_a_cli_flag_and_is_checked(capsys):
 
 
 def test_auto_precision_is_resolved_and_recorded(tmp_path, monkeypatch):
-    import normrl.train.networks as networks
+    from normrl.train import networks
     from normrl.train.run import run_training
 
     for native, expected in ((True, "bfloat16"), (False, "float32")):
