@@ -67,7 +67,7 @@ class TrainConfig:
     hidden: tuple[int, ...] = (256, 256, 256)
     """Hidden layer sizes of actor and critic."""
     precision: Literal["auto", "float32", "bfloat16"] = "auto"
-    """Training matmuls: bfloat16 operands with f32 weights and sums, or float32; auto: bf16 where native."""
+    """Training matmuls: bf16 operands (f32 weights and sums) or float32; auto: bf16 where native."""
     max_steps: int = 2000
     """Episode time limit."""
     reset_ratio: int = 1

@@ -60,7 +60,8 @@ def _materialised_transpose(a: jax.Array) -> jax.Array:
     # XLA folds a plain transpose into the dot as a transposed operand, and its CPU backend
     # then upcasts a bf16 dot to f32 (half the speed); a physical copy keeps the dot in bf16.
     rows, cols = a.shape
-    return lax.optimization_barrier(jnp.swapaxes(a.reshape(rows, cols, 1), 0, 1).reshape(cols, rows))
+    swapped = jnp.swapaxes(a.reshape(rows, cols, 1), 0, 1).reshape(cols, rows)
+    return lax.optimization_barrier(swapped)
 
 
 @jax.custom_vjp
