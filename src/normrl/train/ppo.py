@@ -93,9 +93,9 @@ class PPO:
                 env, step_key, runner.env_state, action, self.env_params, c.reset_ratio)
             reward = _scalar_reward(reward).astype(jnp.float32)
             done = terminated | truncated
-            # values come after the scan, in one batched critic pass over every observation
-            transition = Transition(runner.obs, action, log_prob, jnp.zeros_like(reward),
-                                    reward, done)
+            # no value yet: it comes after the scan, in one batched critic pass over every
+            # observation (None is an empty pytree, so the scan stacks nothing for it)
+            transition = Transition(runner.obs, action, log_prob, None, reward, done)
             ep_return = runner.episode_return + reward
             ep_length = runner.episode_length + 1
             stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
