@@ -49,3 +49,18 @@ def test_training_program_calls_no_lapack_kernel():
     init_text = init_vmapped.lower(trainer, key).as_text()
     update_text = train_chunk_vmapped.lower(trainer, runners, 1).as_text()
     assert "lapack" not in init_text.lower() and "lapack" not in update_text.lower()
+
+
+def test_annealed_entropy_starts_at_the_bonus_and_ends_sharper():
+    env = Corridor()
+    strong = dataclasses.replace(CONFIG, entropy=1.0, total_steps=16 * 32 * 30)
+    metrics = {}
+    for anneal in (False, True):
+        config = dataclasses.replace(strong, anneal_entropy=anneal)
+        trainer = PPO(config, env, env.default_params())
+        runners = init_vmapped(trainer, jax.random.split(jax.random.key(3), 1))
+        _, metrics[anneal] = train_chunk_vmapped(trainer, runners, config.num_updates)
+    kept, annealed = (np.asarray(metrics[a]["entropy"])[0] for a in (False, True))
+    # update 0 uses the full bonus either way; by the end the annealed policy is far sharper
+    np.testing.assert_array_equal(kept[0], annealed[0])
+    assert annealed[-5:].mean() < 0.5 * kept[-5:].mean()

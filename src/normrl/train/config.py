@@ -60,6 +60,8 @@ class TrainConfig:
     """PPO clipping range."""
     entropy: float = 6e-3
     """Entropy bonus coefficient (ML-Agents beta)."""
+    anneal_entropy: bool = False
+    """Linearly decay the entropy bonus to zero over the run (a sharper policy at the end)."""
     value_coef: float = 0.5
     """Value loss coefficient."""
     max_grad_norm: float = 0.5

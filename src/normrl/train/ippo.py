@@ -116,14 +116,15 @@ class IPPO:
             # [A, T, E, ...] -> [T, A * E, ...]: the agents are extra environments
             merge = lambda x: jnp.swapaxes(x, 0, 1).reshape(
                 (x.shape[1], -1) + x.shape[3:])
-            state = Runner(runner.params, runner.opt_state, None, None, learn_key, None, None,
-                           None)
+            state = Runner(runner.params, runner.opt_state, None, None, learn_key,
+                           runner.update, None, None)
             state, losses = self.ppo._learn(state, *jax.tree.map(
                 merge, (batch, advantages, targets)))
             losses = jax.tree.map(lambda v: jnp.broadcast_to(v, (self.num_agents,)), losses)
         else:
             state = Runner(runner.params, runner.opt_state, None, None,
-                           jax.random.split(learn_key, self.num_agents), None, None, None)
+                           jax.random.split(learn_key, self.num_agents),
+                           jnp.broadcast_to(runner.update, (self.num_agents,)), None, None)
             state, losses = jax.vmap(self.ppo._learn)(state, batch, advantages, targets)
         return runner._replace(params=state.params, opt_state=state.opt_state, key=key), losses
 

@@ -128,6 +128,8 @@ class PPO:
 
     def _learn(self, runner: Runner, batch: Transition, advantages, targets):
         c = self.config
+        entropy_coef = (c.entropy * (1.0 - runner.update.astype(jnp.float32) / c.num_updates)
+                        if c.anneal_entropy else c.entropy)
         flat = jax.tree.map(lambda x: x.reshape((c.batch_size,) + x.shape[2:]),
                             (batch, advantages, targets))
 
@@ -144,7 +146,7 @@ class PPO:
             value_loss = 0.5 * jnp.maximum((value - target) ** 2,
                                            (value_clipped - target) ** 2).mean()
             entropy = -(jnp.exp(log_probs) * log_probs).sum(-1).mean()
-            total = policy_loss + c.value_coef * value_loss - c.entropy * entropy
+            total = policy_loss + c.value_coef * value_loss - entropy_coef * entropy
             approx_kl = ((ratio - 1) - jnp.log(ratio)).mean()
             return total, {"policy_loss": policy_loss, "value_loss": value_loss,
                            "entropy": entropy, "approx_kl": approx_kl}
