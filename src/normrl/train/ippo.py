@@ -19,7 +19,6 @@ ground no behavior of an agent, and are left to the policy to ignore.
 from __future__ import annotations
 
 import dataclasses
-from functools import partial
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -30,7 +29,7 @@ import numpy as np
 from normrl._io import write_json_atomic
 from normrl.envs.base import batch_step_autoreset
 from normrl.train.config import TrainConfig
-from normrl.train.networks import actor_critic, init_actor_critic
+from normrl.train.networks import apply_mlp, init_actor_critic
 
 # the vmapped entry points only call trainer.init / trainer.train_chunk: they serve IPPO as well
 from normrl.train.ppo import (
@@ -102,12 +101,12 @@ class IPPO:
                                 x.shape[:2] + (self.num_agents,))
         return jnp.concatenate([x, role], axis=-1)
 
-    def _policy(self, params, obs: jax.Array):
-        """Per agent on its own observation: ``(logits [A, E, n], value [A, E])``."""
-        network = partial(actor_critic, precision=self.config.precision)
+    def _head(self, part: str, params, inputs: jax.Array) -> jax.Array:
+        """The ``"actor"`` or ``"critic"`` network of each agent on its inputs [A, ..., D']."""
+        network = lambda p, x: apply_mlp(p[part], x, self.config.precision)
         if self.shared:
-            return network(params, self._inputs(obs))
-        return jax.vmap(network)(params, self._inputs(obs))
+            return network(params, inputs)
+        return jax.vmap(network)(params, inputs)
 
     def _learn(self, runner: MultiRunner, batch: Transition, advantages, targets):
         """PPO's own update, per agent (vmapped) or on all agents' samples (shared)."""
@@ -138,7 +137,8 @@ class IPPO:
         def one_step(carry, _):
             runner, stats = carry
             key, action_key, step_key = jax.random.split(runner.key, 3)
-            logits, value = self._policy(runner.params, runner.obs)
+            inputs = self._inputs(runner.obs)
+            logits = self._head("actor", runner.params, inputs)
             action = jax.random.categorical(action_key, logits)  # [A, E]
             log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[..., None],
                                            -1)[..., 0]
@@ -147,8 +147,9 @@ class IPPO:
                 reset_ratio=self.reset_ratio)
             reward = reward.astype(jnp.float32)  # [E, A]
             done = terminated | truncated
-            transition = Transition(self._inputs(runner.obs), action, log_prob, value,
-                                    reward.T, jnp.broadcast_to(done, action.shape))
+            # the values come after the scan, in one critic pass (as in PPO.update)
+            transition = Transition(inputs, action, log_prob, None, reward.T,
+                                    jnp.broadcast_to(done, action.shape))
             ep_return = runner.episode_return + reward
             ep_length = runner.episode_length + 1
             stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
@@ -159,7 +160,9 @@ class IPPO:
 
         (runner, stats), batch = jax.lax.scan(one_step, (runner, zero), None, c.num_steps)
         batch = jax.tree.map(_agent_major, batch)  # [T, A, E] -> [A, T, E]
-        _, last_value = self._policy(runner.params, runner.obs)
+        values = self._head("critic", runner.params, jnp.concatenate(
+            [batch.obs, self._inputs(runner.obs)[:, None]], axis=1))[..., 0]  # [A, T + 1, E]
+        batch, last_value = batch._replace(value=values[:, :-1]), values[:, -1]
         advantages, targets = jax.vmap(gae, (0, 0, None, None))(batch, last_value, c.gamma,
                                                                 c.gae_lambda)
         runner, losses = self._learn(runner, batch, advantages, targets)
