@@ -106,14 +106,15 @@ def plan_policy(plans: np.ndarray):
     return act
 
 
-def _reset_keys(seed: int, episodes: int):
+def episode_keys(seed: int, episodes: int):
+    """The reset key of each evaluation episode of ``seed``, and the key of their actions."""
     reset_key, run_key = jax.random.split(jax.random.PRNGKey(seed))
     return jax.random.split(reset_key, episodes), run_key
 
 
 def initial_states(env, env_params, episodes: int, seed: int = 0):
     """The states the evaluation episodes of this seed start from."""
-    keys, _ = _reset_keys(seed, episodes)
+    keys, _ = episode_keys(seed, episodes)
     return jax.vmap(env.reset, in_axes=(0, None))(keys, env_params)[1]
 
 
@@ -140,7 +141,7 @@ def run_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps: 
 
     @jax.jit
     def play():
-        reset_keys, run_key = _reset_keys(seed, episodes)
+        reset_keys, run_key = episode_keys(seed, episodes)
         obs, initial = jax.vmap(env.reset, in_axes=(0, None))(reset_keys, env_params)
         carry = (obs, initial, jnp.zeros(episodes, bool), jnp.zeros(episodes, jnp.int32),
                  jnp.zeros((episodes, env.monitor.num_norms), jnp.int8),
