@@ -9,7 +9,8 @@ gymnasium = pytest.importorskip("gymnasium")
 
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
-from normrl.adapters.norm_wrapper import LabelingError, NormVectorWrapper, NormWrapper
+from normrl.adapters.norm_vector_wrapper import NormVectorWrapper
+from normrl.adapters.norm_wrapper import LabelingError, NormWrapper
 
 from .toy import Corridor, label, setting_parts
 

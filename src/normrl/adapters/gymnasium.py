@@ -164,8 +164,12 @@ def register_envs() -> None:
 def __getattr__(name: str) -> Any:
     # NormWrapper (norms for any Gymnasium env) lives in norm_wrapper.py; exported here too, on
     # first use, so that this module stays the one place for everything Gymnasium
-    if name in ("NormWrapper", "NormVectorWrapper", "LabelingError"):
+    if name in ("NormWrapper", "LabelingError"):
         from normrl.adapters import norm_wrapper
 
         return getattr(norm_wrapper, name)
+    if name == "NormVectorWrapper":
+        from normrl.adapters.norm_vector_wrapper import NormVectorWrapper
+
+        return NormVectorWrapper
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
