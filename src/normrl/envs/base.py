@@ -101,6 +101,15 @@ class Environment(Generic[State, Params]):
     def action_names(self) -> tuple[str, ...]:
         raise NotImplementedError
 
+    @property
+    def unwrapped(self) -> Environment:
+        """The innermost environment (a wrapper's planner and viewer are its)."""
+        return self
+
+    def unwrapped_state(self, state):
+        """``state`` as :attr:`unwrapped` knows it (a wrapper strips what it added)."""
+        return state
+
     @cached_property
     def jit_reset(self):
         """``jax.jit(self.reset)``, compiled once per environment object."""

@@ -72,6 +72,8 @@ class TrainConfig:
     """Training matmuls: bf16 operands (f32 weights and sums) or float32; auto: bf16 where native."""
     max_steps: int = 2000
     """Episode time limit."""
+    frame_stack: int = 1
+    """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     reset_ratio: int = 1
     """Fresh episodes drawn per step = num_envs / reset_ratio, shared among ended ones (1: exact)."""
     log_every: int = 10
@@ -97,7 +99,7 @@ class TrainConfig:
 
     def validate(self) -> TrainConfig:
         for name in ("seeds", "total_steps", "num_envs", "num_steps", "minibatch_size", "epochs",
-                     "max_steps", "log_every", "checkpoint_every", "reset_ratio"):
+                     "max_steps", "log_every", "checkpoint_every", "reset_ratio", "frame_stack"):
             if getattr(self, name) < 1:
                 raise NormrlError(f"--{name.replace('_', '-')} must be at least 1, got "
                                   f"{getattr(self, name)}")

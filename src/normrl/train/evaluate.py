@@ -185,7 +185,8 @@ def planner_optimum(env, env_params, limit: int | None = None):
     ``limit``: plan only the first ``limit`` episodes (planning is a host-side search)."""
     from importlib import import_module
 
-    package = type(env).__module__.rsplit(".", 1)[0]
+    base = env.unwrapped  # a wrapper's episodes are its inner env's
+    package = type(base).__module__.rsplit(".", 1)[0]
     try:
         shortest_plan = import_module(f"{package}.planner").shortest_plan
     except (ImportError, AttributeError):
@@ -195,8 +196,8 @@ def planner_optimum(env, env_params, limit: int | None = None):
         count = jax.tree.leaves(states)[0].shape[0]
         lengths = np.full(count, np.nan)
         for i in range(count if limit is None else min(limit, count)):
-            state = jax.tree.map(lambda x: x[i], states)
-            lengths[i] = len(shortest_plan(env, env_params, state))
+            state = env.unwrapped_state(jax.tree.map(lambda x: x[i], states))
+            lengths[i] = len(shortest_plan(base, env_params, state))
         return lengths
 
     return optimum

@@ -32,15 +32,20 @@ def make_env(config: TrainConfig):
     """The (env, params) of a config; the same objects for configs of the same environment,
     so that trainers, and their compiled programs, can be shared (see :func:`trainer_for`)."""
     return _make_env(config.env, config.institution, config.view, config.reward, config.goods,
-                     config.max_steps)
+                     config.max_steps, config.frame_stack)
 
 
 @lru_cache(maxsize=32)
-def _make_env(env_id, institution, view, reward, goods, max_steps):
+def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack):
     from normrl.envs.registry import make
 
-    return make(env_id, institution=institution, view=view, reward=reward,
-                goods=list(goods) if goods else None, max_steps=max_steps)
+    env, params = make(env_id, institution=institution, view=view, reward=reward,
+                       goods=list(goods) if goods else None, max_steps=max_steps)
+    if frame_stack > 1:
+        from normrl.envs.wrappers import FrameStackObservation
+
+        env = FrameStackObservation(env, frame_stack)
+    return env, params
 
 
 @lru_cache(maxsize=32)

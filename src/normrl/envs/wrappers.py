@@ -1,0 +1,81 @@
+"""Functional wrappers of normrl environments, named ``<Transform><Target>`` as Gymnasium's.
+
+:class:`FrameStackObservation` gives the policy the last ``stack`` observations instead of one
+(a memoryless policy on a ray sensor sees the same picture in different places, and a stack
+of frames tells some of them apart). Everything else (the institution, the monitor, the
+planner, the viewer) is the wrapped environment's.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from normrl.envs.base import Environment
+
+
+class StackedState(NamedTuple):
+    inner: Any  # the wrapped environment's state
+    frames: jax.Array  # float32[stack, ..., D]: the last observations, oldest first
+
+
+class FrameStackObservation(Environment):
+    """Observations ``[..., stack * D]``: the last ``stack`` frames of the wrapped environment,
+    oldest first, concatenated per agent. A new episode starts with its first frame repeated."""
+
+    def __init__(self, env: Environment, stack: int):
+        if stack < 1:
+            raise ValueError(f"stack must be at least 1, got {stack}")
+        self.env, self.stack = env, stack
+        self.name = f"{env.name}, {stack} frames"
+
+    def _flat(self, frames: jax.Array) -> jax.Array:
+        per_agent = jnp.moveaxis(frames, 0, -2)  # [..., stack, D]
+        return per_agent.reshape(per_agent.shape[:-2] + (-1,))
+
+    def default_params(self):
+        return self.env.default_params()
+
+    def reset(self, key, params):
+        obs, inner = self.env.reset(key, params)
+        frames = jnp.broadcast_to(obs, (self.stack,) + obs.shape)
+        return self._flat(frames), StackedState(inner, frames)
+
+    def step(self, key, state: StackedState, action, params):
+        obs, inner, reward, terminated, truncated, info = self.env.step(key, state.inner, action,
+                                                                        params)
+        frames = jnp.concatenate([state.frames[1:], obs[None]])
+        return self._flat(frames), StackedState(inner, frames), reward, terminated, truncated, info
+
+    @property
+    def observation_size(self) -> int:
+        return self.stack * self.env.observation_size
+
+    @property
+    def num_actions(self) -> int:
+        return self.env.num_actions
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return self.env.action_names
+
+    @property
+    def unwrapped(self) -> Environment:
+        return self.env.unwrapped
+
+    def unwrapped_state(self, state: StackedState):
+        return self.env.unwrapped_state(state.inner)
+
+    def plan(self, params, state: StackedState):
+        return self.unwrapped.plan(params, self.unwrapped_state(state))
+
+    def render(self, state: StackedState, extra: tuple[str, ...] = ()):
+        return self.unwrapped.render(self.unwrapped_state(state), extra)
+
+    def __getattr__(self, name: str) -> Any:
+        # institution, domain, monitor, num_norms, num_agents, ...: the wrapped env's
+        if name in ("env", "stack"):
+            raise AttributeError(name)
+        return getattr(self.env, name)
