@@ -68,6 +68,17 @@ def test_a_different_budget_is_refused(first_run):
         reproduce(["exp2-abstract"], out, Budget(**{**TINY.__dict__, "seeds": 3}))
 
 
+def test_a_run_stored_before_a_config_field_existed_is_resumed(first_run, tmp_path):
+    out = tmp_path / "older"
+    shutil.copytree(first_run[0], out)
+    path = out / "exp2-abstract" / "summary.json"
+    summary = json.loads(path.read_text())
+    del summary["config"]["frame_stack"]  # as a run written before --frame-stack existed
+    path.write_text(json.dumps(summary))
+    done = reproduce(["exp2-abstract"], out, TINY, progress=False)
+    assert [d.action for d in done] == ["skip", "keep"]
+
+
 def test_report_verdicts(tmp_path):
     (tmp_path / "exp1").mkdir()
     (tmp_path / "exp1" / "summary.json").write_text(json.dumps(

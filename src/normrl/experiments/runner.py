@@ -194,6 +194,8 @@ _IGNORED = {"out", "init_from"}
 
 def _check_same(config: TrainConfig, stored: dict[str, Any], directory: Path) -> None:
     wanted = config.to_json()
+    # a field added since the run was stored counts as its default, which that run used
+    stored = {**type(config)().to_json(), **stored}
     for key in sorted(set(wanted) | set(stored)):
         if key not in _IGNORED and wanted.get(key) != stored.get(key):
             raise NormrlError(
