@@ -82,17 +82,18 @@ def test_evaluating_the_planner_gives_optimality_one():
     assert result.norm_violation_rate == [0.0] * len(result.norms)
 
 
-def test_search_cost_splits_the_planners_episodes_at_first_sight(root):
+@pytest.mark.parametrize("frame_stack", [1, 3])
+def test_search_cost_splits_the_planners_episodes_at_first_sight(root, frame_stack):
     spec = importlib.util.spec_from_file_location("examples_search_cost",
                                                   root / "examples/search_cost.py")
     search_cost = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(search_cost)
     env, env_params = make_env(TrainConfig(env="Store3-v0", view="abstract",
-                                           institution="store-basic"))
+                                           institution="store-basic", frame_stack=frame_stack))
     episodes = 6
     states = initial_states(env, env_params, episodes, seed=0)  # the script plays seed 0
     optimum = planner_optimum(env, env_params)
-    plans = [shortest_plan(env, env_params, jax.tree.map(lambda x, i=i: x[i], states)).actions
+    plans = [env.plan(env_params, jax.tree.map(lambda x, i=i: x[i], states)).actions
              for i in range(episodes)]
     table = np.zeros((episodes, max(map(len, plans))), dtype=np.int32)
     for i, actions in enumerate(plans):
