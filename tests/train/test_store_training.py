@@ -82,27 +82,31 @@ def test_evaluating_the_planner_gives_optimality_one():
     assert result.norm_violation_rate == [0.0] * len(result.norms)
 
 
-@pytest.mark.parametrize("frame_stack", [1, 3])
-def test_search_cost_splits_the_planners_episodes_at_first_sight(root, frame_stack):
+def test_search_cost_splits_the_planners_episodes_at_first_sight(root):
     spec = importlib.util.spec_from_file_location("examples_search_cost",
                                                   root / "examples/search_cost.py")
     search_cost = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(search_cost)
-    env, env_params = make_env(TrainConfig(env="Store3-v0", view="abstract",
-                                           institution="store-basic", frame_stack=frame_stack))
-    episodes = 6
-    states = initial_states(env, env_params, episodes, seed=0)  # the script plays seed 0
-    optimum = planner_optimum(env, env_params)
-    plans = [env.plan(env_params, jax.tree.map(lambda x, i=i: x[i], states)).actions
-             for i in range(episodes)]
-    table = np.zeros((episodes, max(map(len, plans))), dtype=np.int32)
-    for i, actions in enumerate(plans):
-        table[i, : len(actions)] = actions
-    _, length, adheres, sight_t, sight_state = search_cost.first_sight_episodes(
-        env, env_params, plan_policy(table), episodes, "Goods", max_steps=table.shape[1] + 2)
-    sight_t = np.asarray(sight_t)
-    assert np.asarray(adheres).all() and (sight_t >= 0).all()
-    np.testing.assert_array_equal(np.asarray(length), [len(p) for p in plans])
-    # the rest of a shortest episode is a shortest episode from where it stands
-    np.testing.assert_array_equal(optimum(sight_state), np.asarray(length) - sight_t)
-    assert (sight_t < np.asarray(length)).all() and (sight_t > 0).any()
+    episodes, first_sight = 6, {}
+    for frame_stack in (1, 3):  # the same episodes, the same first sight
+        env, env_params = make_env(TrainConfig(env="Store3-v0", view="abstract",
+                                               institution="store-basic",
+                                               frame_stack=frame_stack))
+        states = initial_states(env, env_params, episodes, seed=0)  # the script plays seed 0
+        optimum = planner_optimum(env, env_params)
+        plans = [env.plan(env_params, jax.tree.map(lambda x, i=i: x[i], states)).actions
+                 for i in range(episodes)]
+        table = np.zeros((episodes, max(map(len, plans))), dtype=np.int32)
+        for i, actions in enumerate(plans):
+            table[i, : len(actions)] = actions
+        _, length, adheres, sight_t, sight_state = search_cost.first_sight_episodes(
+            env, env_params, plan_policy(table), episodes, "Goods",
+            max_steps=table.shape[1] + 2)
+        sight_t, length = np.asarray(sight_t), np.asarray(length)
+        assert np.asarray(adheres).all() and (sight_t >= 0).all()
+        np.testing.assert_array_equal(length, [len(p) for p in plans])
+        # the rest of a shortest episode is a shortest episode from where it stands
+        np.testing.assert_array_equal(optimum(sight_state), length - sight_t)
+        assert (sight_t < length).all() and (sight_t > 0).any()
+        first_sight[frame_stack] = sight_t
+    np.testing.assert_array_equal(first_sight[1], first_sight[3])
