@@ -187,7 +187,6 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         return (self._observation(obs, ns), np.asarray(reward) + gained, terminated, truncated,
                 info)
 
-
     def close(self, **kwargs: Any) -> None:
         self._flush(np.ones(self.num_envs, bool))
         super().close(**kwargs)
