@@ -19,17 +19,19 @@ import jax.numpy as jnp
 import numpy as np
 
 from normrl.train.evaluate import (
-    episode_keys,
+    EpisodeWatch,
     load_policy,
     network_policy,
     planner_optimum,
+    watch_episodes,
 )
 from normrl.train.run import make_env
 
 
 def first_sight_episodes(env, env_params, act, episodes: int, art: str, max_steps: int = 2000):
-    """Play the evaluation episodes of seed 0; per episode: length, adherence, the step at
-    which a ray first hits an object grounded to ``art`` (-1: never) and the state then."""
+    """Play the evaluation episodes of seed 0 (``normrl evaluate``'s); per episode: the initial
+    state, length, adherence, the step at which a ray first hits an object grounded to ``art``
+    (-1: never) and the state then."""
     tags = env.num_arts + 4  # per ray: arts | other item | obstacle | missed | distance
     column = env.institution.arts.index(art)
 
@@ -40,34 +42,19 @@ def first_sight_episodes(env, env_params, act, episodes: int, art: str, max_step
         rays = newest[:, :env.NUM_RAYS * tags].reshape(obs.shape[0], env.NUM_RAYS, tags)
         return rays[:, :, column].max(axis=1) > 0
 
-    def step(carry, inputs):
-        obs, state, done, length, adheres, sight_t, sight_state = carry
-        key, t = inputs
-        action_key, step_key = jax.random.split(key)
-        new_obs, new_state, _, terminated, truncated, info = jax.vmap(
-            env.step, in_axes=(0, 0, 0, None))(jax.random.split(step_key, episodes), state,
-                                               act(obs, action_key, t), env_params)
-        live = ~done
-        first = live & (sight_t < 0) & sees(new_obs) & ~(terminated | truncated)
-        where = lambda mask, new, old: jnp.where(
-            mask.reshape(mask.shape + (1,) * (new.ndim - 1)), new, old)
-        sight_state = jax.tree.map(lambda n, o: where(first, n, o), new_state, sight_state)
-        state = jax.tree.map(lambda n, o: where(live, n, o), new_state, state)
-        return (where(live, new_obs, obs), state, done | terminated | truncated,
-                length + live.astype(jnp.int32), jnp.where(live, info["adheres"], adheres),
-                jnp.where(first, t + 1, sight_t), sight_state), None
+    def start(obs, state):
+        return jnp.where(sees(obs), 0, -1), state
 
-    @jax.jit
-    def play():
-        reset_keys, run_key = episode_keys(0, episodes)
-        obs, state = jax.vmap(env.reset, in_axes=(0, None))(reset_keys, env_params)
-        carry = (obs, state, jnp.zeros(episodes, bool), jnp.zeros(episodes, jnp.int32),
-                 jnp.zeros(episodes, bool), jnp.where(sees(obs), 0, -1), state)
-        inputs = (jax.random.split(run_key, max_steps), jnp.arange(max_steps))
-        (_, _, _, length, adheres, sight_t, sight_state), _ = jax.lax.scan(step, carry, inputs)
-        return state, length, adheres, sight_t, sight_state
+    def update(aux, t, live, obs, state, ended):
+        sight_t, sight_state = aux
+        first = live & (sight_t < 0) & sees(obs) & ~ended
+        sight_state = jax.tree.map(lambda new, old: jnp.where(
+            first.reshape(first.shape + (1,) * (new.ndim - 1)), new, old), state, sight_state)
+        return jnp.where(first, t + 1, sight_t), sight_state
 
-    return play()
+    length, adheres, _, initial, (sight_t, sight_state) = watch_episodes(
+        env, env_params, act, episodes, max_steps=max_steps, watch=EpisodeWatch(start, update))
+    return initial, length, adheres, sight_t, sight_state
 
 
 def main() -> None:
@@ -82,9 +69,7 @@ def main() -> None:
     params, config, _ = load_policy(args.checkpoint, args.trial)
     env, env_params = make_env(config)
     optimum = planner_optimum(env, env_params)
-    keys, _ = episode_keys(0, args.episodes)
-    start = jax.vmap(env.reset, in_axes=(0, None))(keys, env_params)[1]
-    _, length, adheres, sight_t, sight_state = first_sight_episodes(
+    start, length, adheres, sight_t, sight_state = first_sight_episodes(
         env, env_params, network_policy(params, not args.stochastic), args.episodes, args.art)
     length, adheres, sight_t = np.asarray(length), np.asarray(adheres), np.asarray(sight_t)
     kept = adheres & (sight_t >= 0)

@@ -8,9 +8,10 @@ and action layouts match; a mismatch is refused with a clear error.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -121,14 +122,34 @@ def initial_states(env, env_params, episodes: int, seed: int = 0):
 def run_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps: int = 2000):
     """Play ``episodes`` episodes at once with ``act``; returns per-episode length, adherence,
     final norm states, and the initial states (for the planner)."""
+    *results, _ = watch_episodes(env, env_params, act, episodes, seed, max_steps)
+    return tuple(results)
+
+
+class EpisodeWatch(NamedTuple):
+    """What :func:`watch_episodes` collects besides its results, carried through the scan."""
+
+    start: Callable  # (first obs, initial states) -> aux
+    update: Callable  # (aux, t, live, obs, states, ended) -> aux, after step t of every episode
+
+
+def watch_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps: int = 2000,
+                   watch: EpisodeWatch | None = None):
+    """:func:`run_episodes`, and ``watch``'s aux last. ``update`` sees each step's new
+    observations and states; ``live`` marks the episodes still running before the step,
+    ``ended`` those that ended at it."""
+    if watch is None:
+        watch = EpisodeWatch(lambda obs, state: (), lambda aux, *_: aux)
+
     def policy_step(carry, inputs):
-        obs, state, done, length, ns, adheres = carry
+        obs, state, done, length, ns, adheres, aux = carry
         key, t = inputs
         action_key, step_key = jax.random.split(key)
         action = act(obs, action_key, t)
         new_obs, new_state, _, terminated, truncated, info = jax.vmap(
             env.step, in_axes=(0, 0, 0, None))(jax.random.split(step_key, episodes), state,
                                                action, env_params)
+        aux = watch.update(aux, t, ~done, new_obs, new_state, terminated | truncated)
         keep = lambda new, old: jnp.where(  # noqa: E731 - finished episodes stay frozen
             done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
         state = jax.tree.map(keep, new_state, state)
@@ -137,7 +158,7 @@ def run_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps: 
         ns = keep(info["ns"], ns)
         adheres = jnp.where(done, adheres, info["adheres"])
         done = done | terminated | truncated
-        return (obs, state, done, length, ns, adheres), None
+        return (obs, state, done, length, ns, adheres, aux), None
 
     @jax.jit
     def play():
@@ -145,10 +166,10 @@ def run_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps: 
         obs, initial = jax.vmap(env.reset, in_axes=(0, None))(reset_keys, env_params)
         carry = (obs, initial, jnp.zeros(episodes, bool), jnp.zeros(episodes, jnp.int32),
                  jnp.zeros((episodes, env.monitor.num_norms), jnp.int8),
-                 jnp.zeros(episodes, bool))
+                 jnp.zeros(episodes, bool), watch.start(obs, initial))
         inputs = (jax.random.split(run_key, max_steps), jnp.arange(max_steps))
-        (_, _, _, length, ns, adheres), _ = jax.lax.scan(policy_step, carry, inputs)
-        return length, adheres, ns, initial
+        (_, _, _, length, ns, adheres, aux), _ = jax.lax.scan(policy_step, carry, inputs)
+        return length, adheres, ns, initial, aux
 
     return play()
 
