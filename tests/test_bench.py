@@ -83,6 +83,13 @@ def test_table_says_why_a_section_did_not_run():
     assert "reelay is not installed" in table
 
 
+def test_table_says_why_the_trial_per_core_figures_are_missing():
+    figures = {"train": {"fast_env_steps_per_s": 1.5e5,
+                         "all_cores_skipped": "1 cpu device; ask for more"}}
+    lines = [line for line in format_table(figures).splitlines() if "trial per core" in line]
+    assert len(lines) == 2 and all(line.endswith("1 cpu device; ask for more") for line in lines)
+
+
 def test_unknown_section_is_refused():
     with pytest.raises(ValueError, match="unknown bench section"):
         run_bench(TINY, ("gpu",))
@@ -117,6 +124,15 @@ def test_training_throughput_counts_env_steps(env_id, multi_agent):
     # FLOPs per env step grow with the agents: each has its own network
     assert run["flops_per_env_step"] > 0
     assert run["precision"] in ("float32", "bfloat16")  # auto, resolved for this machine
+
+
+def test_training_throughput_counts_every_trial():
+    from normrl.bench.train import preset_throughput
+
+    run = preset_throughput("fast", chunks=1, updates_per_chunk=1, seeds=2, num_envs=8,
+                            num_steps=8, minibatch_size=32, hidden=(8,))
+    assert run["timed_env_steps"] == 2 * 8 * 8 and run["seeds"] == 2
+    assert run["devices"] == 1  # this test process has one CPU device
 
 
 def test_training_throughput_keeps_an_explicit_precision_and_matmul_rates():

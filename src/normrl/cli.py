@@ -85,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        from normrl.train.devices import request_host_devices
+
+        request_host_devices()  # before anything imports JAX: trials then use every core
         return args.handler(args)
     except NormrlError as exc:
         # one line, always: scripts and editors read the first line as file:line:col

@@ -22,6 +22,10 @@ _ROWS = (
     ("train", "paper_float32_env_steps_per_s", "PPO paper preset env steps/s, float32", None,
      None),
     ("train", "fast_env_steps_per_s", "PPO fast preset env steps/s", 300e3, "min"),
+    ("train", "paper_all_cores_env_steps_per_s", "PPO paper preset, trial per core, total",
+     40e3, "min"),
+    ("train", "fast_all_cores_env_steps_per_s", "PPO fast preset, trial per core, total",
+     300e3, "min"),
     ("train", "market_ippo_env_steps_per_s", "IPPO (market) env steps/s", None, None),
     ("train", "matmul_gflops", "fp32 matmul GFLOP/s", None, None),
     ("train", "matmul_bf16_gflops", "bf16 matmul GFLOP/s (f32 sums)", None, None),
@@ -80,7 +84,8 @@ def format_table(figures: dict[str, Any]) -> str:
             continue
         value = data.get(key)
         if value is None:
-            reason = data.get(f"{key.split('_')[0]}_skipped", "not measured")
+            reason = (data.get(f"{key.split('_')[0]}_skipped")
+                      or ("all_cores" in key and data.get("all_cores_skipped")) or "not measured")
             lines.append(f"{section:8} {label:40} {'-':>10} {'':>10}  {reason}")
             continue
         verdict = ""

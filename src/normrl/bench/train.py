@@ -32,18 +32,21 @@ def matmul_gflops(size: int = 1024, repeats: int = 20, rounds: int = 5,
 
 
 def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
-                      updates_per_chunk: int = 4, multi_agent: bool = False,
+                      updates_per_chunk: int = 4, multi_agent: bool = False, seeds: int = 1,
                       **overrides: Any) -> dict[str, Any]:
-    """One trial of ``preset`` (its defaults, except ``overrides``): the first chunk of
-    updates compiles, the next ``chunks`` are timed one by one (the figure: the best)."""
+    """``seeds`` trials of ``preset`` (its defaults, except ``overrides``) as one program, as
+    ``normrl train`` runs them (split over the CPU devices, see :mod:`normrl.train.devices`):
+    the first chunk of updates compiles, the next ``chunks`` are timed one by one (the
+    figure: the best), counting the env steps of every trial."""
     import jax
 
     from normrl.train.config import TrainConfig, with_preset
+    from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
     from normrl.train.networks import flops_per_forward
     from normrl.train.ppo import init_vmapped, train_chunk_vmapped
     from normrl.train.run import make_env, trainer_for
 
-    given = {"env": env_id, "preset": preset, "seeds": 1, **overrides}
+    given = {"env": env_id, "preset": preset, "seeds": seeds, **overrides}
     config = with_preset(TrainConfig(**given), set(given) - {"preset"}).resolved()
     env, env_params = make_env(config)
     if multi_agent:
@@ -52,18 +55,20 @@ def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
         trainer = IPPO(config, env, env_params, reset_ratio=config.reset_ratio)
     else:  # the same program as normrl train's, compiled once per process
         trainer = trainer_for(config)
-    runners = init_vmapped(trainer, jax.random.split(jax.random.PRNGKey(0), 1))
+    mesh = seed_mesh(seeds)
+    runners = shard_over_seeds(init_vmapped(trainer, jax.random.split(jax.random.PRNGKey(0),
+                                                                       seeds)), mesh)
     start = time.perf_counter()
-    runners, _ = train_chunk_vmapped(trainer, runners, updates_per_chunk)
+    runners, _ = train_chunk_vmapped(trainer, runners, updates_per_chunk, mesh)
     jax.block_until_ready(runners)
     compile_s = time.perf_counter() - start
     seconds = []
     for _ in range(chunks):
         start = time.perf_counter()
-        runners, _ = train_chunk_vmapped(trainer, runners, updates_per_chunk)
+        runners, _ = train_chunk_vmapped(trainer, runners, updates_per_chunk, mesh)
         jax.block_until_ready(runners)
         seconds.append(time.perf_counter() - start)
-    chunk_steps = updates_per_chunk * config.batch_size
+    chunk_steps = updates_per_chunk * config.batch_size * seeds
     steps = chunks * chunk_steps
     agents = int(getattr(env, "num_agents", 1))
     forward = flops_per_forward(env.observation_size, env.num_actions, config.hidden)
@@ -75,7 +80,7 @@ def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
             "chunk_seconds": seconds,
             "compile_s": compile_s, "timed_env_steps": steps, "hidden": list(config.hidden),
             "num_envs": config.num_envs, "num_steps": config.num_steps, "epochs": config.epochs,
-            "agents": agents, "flops_per_env_step": forward * (1 + 3 * config.epochs) * agents,
+            "seeds": seeds, "devices": mesh_size(mesh), "agents": agents, "flops_per_env_step": forward * (1 + 3 * config.epochs) * agents,
             "observation_size": env.observation_size}
 
 
@@ -100,25 +105,33 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
     market = preset_throughput("fast", "Market-v0", chunks=chunks,
                                updates_per_chunk=2 if quick else 8, multi_agent=True,
                                **EXP5_SETTING)
+    per_core = _one_trial_per_core(chunks, paper_updates, fast_updates(quick))
     peak = {k: gflops[r["precision"]] for k, r in (("paper", paper), ("fast", fast))}
     fraction = paper["env_steps_per_s"] * paper["flops_per_env_step"] / (peak["paper"] * 1e9)
     # the most env steps/s the matmul rate allows each preset: its FLOPs alone, at peak
     ceiling = {k: peak[k] * 1e9 / r["flops_per_env_step"] for k, r in (("paper", paper),
                                                                       ("fast", fast))}
-    runs = {"paper": paper, "fast": fast, "market_ippo": market}
+    runs = {"paper": paper, "fast": fast, "market_ippo": market,
+            **{f"{k}_all_cores": r for k, r in per_core.items() if isinstance(r, dict)}}
     if paper32 is not paper:
         runs["paper_float32"] = paper32
     for name, r in runs.items():
         log(f"{name:>13}, {r['env']:>10}: {r['env_steps_per_s']:>10,.0f} env steps/s "
             f"(compile {r['compile_s']:.1f} s; {r['precision']}; {r['agents']} agent(s), "
             f"{r['num_envs']} envs x {r['num_steps']} steps, hidden {r['hidden']}, "
-            f"{r['epochs']} epochs)")
+            f"{r['epochs']} epochs, {r['seeds']} trial(s) on {r['devices']} device(s))")
+    if "skipped" in per_core:
+        log(f"one trial per core: skipped ({per_core['skipped']})")
     log(f"matmul {gflops['float32']:.1f} GFLOP/s fp32, {gflops['bfloat16']:.1f} bf16; the paper "
         f"preset runs at {fraction:.0%} of its {paper['precision']} roofline "
         f"({paper['flops_per_env_step']:,} FLOP per env step); at that rate the network alone "
         f"allows {ceiling['paper']:,.0f} (paper) and {ceiling['fast']:,.0f} (fast) env steps/s")
+    all_cores = {f"{k}_all_cores_env_steps_per_s": r["env_steps_per_s"]
+                 for k, r in per_core.items() if isinstance(r, dict)}
+    if "skipped" in per_core:
+        all_cores["all_cores_skipped"] = per_core["skipped"]
     return {"paper_env_steps_per_s": paper["env_steps_per_s"],
-            "fast_env_steps_per_s": fast["env_steps_per_s"],
+            "fast_env_steps_per_s": fast["env_steps_per_s"], **all_cores,
             "paper_float32_env_steps_per_s": paper32["env_steps_per_s"],
             "paper_precision": paper["precision"], "fast_precision": fast["precision"],
             "market_ippo_env_steps_per_s": market["env_steps_per_s"],
@@ -130,3 +143,18 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
             "paper_roofline_env_steps_per_s": ceiling["paper"],
             "fast_roofline_env_steps_per_s": ceiling["fast"],
             "paper_target": PAPER_TARGET, "fast_target": FAST_TARGET, "runs": runs}
+
+
+def _one_trial_per_core(chunks: int, paper_updates: int, fast_updates_: int) -> dict[str, Any]:
+    """Both presets with as many trials as CPU devices, one per device (how ``normrl train
+    --seeds 10`` uses a machine: its seeds split over the devices), or why not."""
+    import jax
+
+    devices = len(jax.devices())
+    if devices < 2:
+        return {"skipped": f"{devices} {jax.default_backend()} device; `normrl bench` asks for "
+                           "one CPU device per core before JAX starts (normrl.train.devices)"}
+    return {"paper": preset_throughput("paper", chunks=chunks, updates_per_chunk=paper_updates,
+                                       seeds=devices),
+            "fast": preset_throughput("fast", chunks=chunks, updates_per_chunk=fast_updates_,
+                                      seeds=devices)}

@@ -217,10 +217,22 @@ def over_seeds(fn, *args):
     return jax.vmap(fn)(*args)
 
 
-@partial(jax.jit, static_argnums=(0, 2))
-def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int):
-    """``num_updates`` updates of every trial at once (a leading seed axis on ``runners``)."""
-    return over_seeds(lambda r: trainer.train_chunk(r, num_updates), runners)
+@partial(jax.jit, static_argnums=(0, 2, 3))
+def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int, mesh=None):
+    """``num_updates`` updates of every trial at once (a leading seed axis on ``runners``).
+    With a ``mesh`` (:func:`normrl.train.devices.seed_mesh`) each of its devices runs its
+    share of the trials, all at once; the trials share nothing, so nothing is exchanged."""
+    def chunk(local):
+        return over_seeds(lambda r: trainer.train_chunk(r, num_updates), local)
+
+    if mesh is None:
+        return chunk(runners)
+    from jax.sharding import PartitionSpec
+
+    # check_vma off: a scan carry that starts as a constant (zeros) and becomes per-trial
+    # data would otherwise be refused as changing type; no value here crosses devices
+    return jax.shard_map(chunk, mesh=mesh, in_specs=PartitionSpec("seed"),
+                         out_specs=PartitionSpec("seed"), check_vma=False)(runners)
 
 
 @partial(jax.jit, static_argnums=0)

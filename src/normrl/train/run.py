@@ -86,6 +86,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
     import jax
 
     from normrl.train.checkpoint import load_checkpoint, read_header, save_checkpoint
+    from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
     from normrl.train.metrics import MetricsWriter, aggregate, read_metrics
     from normrl.train.ppo import init_vmapped, train_chunk_vmapped
 
@@ -117,6 +118,8 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
     if resume:
         runners, header = load_checkpoint(checkpoint_path, runners)
         done_updates, previous_wall = int(header["updates"]), float(header["wall_seconds"])
+    mesh = seed_mesh(config.seeds)
+    runners = shard_over_seeds(runners, mesh)
     norm_names = [str(n) for n in env.institution.norms]
     writer = MetricsWriter(out, norm_names, config.seeds, done_updates if resume else None)
     write_json_atomic(out / "config.json", config.to_json())
@@ -135,7 +138,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
             chunk = min(config.log_every, config.num_updates - done_updates, until_checkpoint)
             faulthandler.dump_traceback_later(stall_timeout, exit=True)
             chunk_start = time.perf_counter()
-            runners, metrics = train_chunk_vmapped(trainer, runners, chunk)
+            runners, metrics = train_chunk_vmapped(trainer, runners, chunk, mesh)
             metrics = jax.device_get(metrics)
             seconds = time.perf_counter() - chunk_start
             faulthandler.cancel_dump_traceback_later()
@@ -180,6 +183,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
         "overall_env_steps_per_second": (done_updates * config.batch_size * config.seeds
                                          / max(wall, 1e-9)),
         "compile_seconds": compile_seconds,
+        "devices": mesh_size(mesh),  # the trials were split over this many (CPU) devices
         "wall_seconds": wall,
         "env_steps_per_seed": done_updates * config.batch_size,
         "norms": norm_names,
