@@ -43,7 +43,7 @@ def _python(code: str, **env: str) -> str:
     environ = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", ENV_VAR)}
     environ.update(env)
     out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
-                         text=True, env=environ, timeout=600)
+                         text=True, env=environ, timeout=600, check=False)
     assert out.returncode == 0, out.stderr[-3000:]
     return out.stdout
 

@@ -19,16 +19,22 @@ from pathlib import Path
 from typing import Any
 
 from normrl._io import write_json_atomic
+from normrl.train.devices import FLAG
 
 
 def run_pinned(target: str, kwargs: dict[str, Any], pin: bool = True,
                timeout: float = 900) -> dict[str, Any]:
     """``target`` is ``"module:function"``; its ``log`` lines are echoed here."""
     core = max(os.sched_getaffinity(0)) if pin and hasattr(os, "sched_setaffinity") else -1
+    environ = dict(os.environ)
+    if core >= 0:  # one core, one device: the parent's one-device-per-core flag would split
+        environ["XLA_FLAGS"] = " ".join(  # the child's batch over devices sharing that core
+            f for f in environ.get("XLA_FLAGS", "").split() if not f.startswith(FLAG))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "figures.json"
         subprocess.run([sys.executable, "-m", "normrl.bench.pinned", str(core), target,
-                        json.dumps(kwargs), str(out)], check=True, timeout=timeout)
+                        json.dumps(kwargs), str(out)], check=True, timeout=timeout,
+                       env=environ)
         figures = json.loads(out.read_text())
     figures["pinned_core"] = core if core >= 0 else None
     return figures
