@@ -146,3 +146,25 @@ def test_a_run_split_over_two_devices_resumes_exactly_and_matches_one_device(tmp
     for key in ("episodes", "episode_return", "adherence_rate"):
         np.testing.assert_allclose([r[key] for r in first], [r[key] for r in sharded_first],
                                    rtol=0.02, atol=1e-3)
+
+
+@pytest.mark.slow
+def test_ippo_splits_its_seeds_too():
+    code = """
+        from normrl.train.devices import request_host_devices
+        request_host_devices()
+        import numpy as np
+        from normrl.envs.market import make_market
+        from normrl.train.config import TrainConfig, with_preset
+        from normrl.train.ippo import train_seeds
+        given = dict(env="Market-v0", institution="market", view="abstract",
+                     reward="transitions", num_envs=8, num_steps=8, minibatch_size=64,
+                     total_steps=8 * 8 * 2)
+        config = with_preset(TrainConfig(**given), set(given)).resolved()
+        env, params = make_market(institution="market", items=3, view="abstract",
+                                  reward="transitions", max_steps=50)
+        runners, metrics = train_seeds(config, env, params, seeds=2, chunks=2)
+        print(len(runners.update.sharding.device_set),
+              bool(np.isfinite(metrics["episode_return"]).all()))
+    """
+    assert _python(code, **{ENV_VAR: "2"}).split() == ["2", "True"]

@@ -28,6 +28,7 @@ import numpy as np
 
 from normrl._io import write_json_atomic
 from normrl.envs.base import batch_step_autoreset
+from normrl.train.devices import seed_mesh, shard_over_seeds
 from normrl.train.config import TrainConfig
 from normrl.train.networks import apply_mlp, init_actor_critic
 
@@ -192,11 +193,12 @@ def train_seeds(config: TrainConfig, env, env_params, seeds: int, chunks: int = 
     episodes finished and every other metric averaged over the chunk's episodes."""
     trainer = IPPO(config, env, env_params, reset_ratio, shared)
     keys = jax.random.split(jax.random.key(config.seed), seeds)
-    runners = init_vmapped(trainer, keys)
+    mesh = seed_mesh(seeds)  # the seeds split over the CPU devices, as PPO's are
+    runners = shard_over_seeds(init_vmapped(trainer, keys), mesh)
     per_chunk = max(1, config.num_updates // chunks)
     rows: list[dict[str, np.ndarray]] = []
     for _ in range(max(1, config.num_updates // per_chunk)):
-        runners, metrics = train_chunk_vmapped(trainer, runners, per_chunk)
+        runners, metrics = train_chunk_vmapped(trainer, runners, per_chunk, mesh)
         # the chunk's updates pooled by episodes, so one update's few episodes do not dominate
         weights = np.asarray(metrics["episodes"])  # [S, U]
         rows.append({k: weights.sum(1) if k == "episodes" else _pooled(np.asarray(v), weights)
