@@ -110,3 +110,23 @@ def test_search_cost_splits_the_planners_episodes_at_first_sight(root):
         assert (sight_t < length).all() and (sight_t > 0).any()
         first_sight[frame_stack] = sight_t
     np.testing.assert_array_equal(first_sight[1], first_sight[3])
+
+
+def test_the_step_penalty_reaches_the_reward_and_is_checked():
+    from normrl.cli import build_parser
+    from normrl.errors import NormrlError
+    from normrl.train.config import config_from_args
+
+    args = build_parser().parse_args(["train", "--env", "Store3-v0", "--step-penalty", "0.01"])
+    cfg = config_from_args(args)
+    assert cfg.step_penalty == 0.01
+    env, params = make_env(cfg)
+    _, state = env.reset(jax.random.PRNGKey(0), params)
+    turn = 2  # a turn in place: possible anywhere, no norm moves
+    reward = env.step(jax.random.PRNGKey(1), state, turn, params)[2]
+    assert float(np.asarray(reward).ravel()[0]) == pytest.approx(-0.01)
+    default_env, default_params = make_env(TrainConfig(env="Store3-v0"))
+    reward = default_env.step(jax.random.PRNGKey(1), state, turn, default_params)[2]
+    assert float(np.asarray(reward).ravel()[0]) == pytest.approx(-1e-4)
+    with pytest.raises(NormrlError, match="--step-penalty"):
+        TrainConfig(step_penalty=-1.0).validate()

@@ -72,6 +72,8 @@ class TrainConfig:
     """Training matmuls: bf16 operands (f32 weights and sums) or float32; auto: bf16 where native."""
     max_steps: int = 2000
     """Episode time limit."""
+    step_penalty: float = 1e-4
+    """Reward subtracted every step (semantics.md §5: 1e-4); more presses for shorter episodes."""
     frame_stack: int = 1
     """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     reset_ratio: int = 1
@@ -106,6 +108,9 @@ class TrainConfig:
         if self.batch_size % self.minibatch_size:
             raise NormrlError(f"--minibatch-size {self.minibatch_size} must divide num_envs x "
                               f"num_steps = {self.batch_size}")
+        if not (0.0 <= self.step_penalty < float("inf")):
+            raise NormrlError(f"--step-penalty must be a finite number ≥ 0, got "
+                              f"{self.step_penalty}")
         if not self.hidden:
             raise NormrlError("--hidden needs at least one layer size")
         return self
