@@ -73,7 +73,7 @@ class TrainConfig:
     max_steps: int = 2000
     """Episode time limit."""
     step_penalty: float = 1e-4
-    """Reward subtracted every step (semantics.md §5: 1e-4); more presses for shorter episodes."""
+    """Reward subtracted every step (semantics.md §5: 1e-4); larger favours shorter episodes."""
     frame_stack: int = 1
     """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     reset_ratio: int = 1
