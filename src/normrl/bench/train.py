@@ -80,7 +80,8 @@ def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
             "chunk_seconds": seconds,
             "compile_s": compile_s, "timed_env_steps": steps, "hidden": list(config.hidden),
             "num_envs": config.num_envs, "num_steps": config.num_steps, "epochs": config.epochs,
-            "seeds": seeds, "devices": mesh_size(mesh), "agents": agents, "flops_per_env_step": forward * (1 + 3 * config.epochs) * agents,
+            "seeds": seeds, "devices": mesh_size(mesh), "agents": agents,
+            "flops_per_env_step": forward * (1 + 3 * config.epochs) * agents,
             "observation_size": env.observation_size}
 
 
@@ -120,16 +121,15 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
             f"(compile {r['compile_s']:.1f} s; {r['precision']}; {r['agents']} agent(s), "
             f"{r['num_envs']} envs x {r['num_steps']} steps, hidden {r['hidden']}, "
             f"{r['epochs']} epochs, {r['seeds']} trial(s) on {r['devices']} device(s))")
+    all_cores = {f"{k}_all_cores_env_steps_per_s": r["env_steps_per_s"]
+                 for k, r in per_core.items() if isinstance(r, dict)}
     if "skipped" in per_core:
         log(f"one trial per core: skipped ({per_core['skipped']})")
+        all_cores["all_cores_skipped"] = per_core["skipped"]
     log(f"matmul {gflops['float32']:.1f} GFLOP/s fp32, {gflops['bfloat16']:.1f} bf16; the paper "
         f"preset runs at {fraction:.0%} of its {paper['precision']} roofline "
         f"({paper['flops_per_env_step']:,} FLOP per env step); at that rate the network alone "
         f"allows {ceiling['paper']:,.0f} (paper) and {ceiling['fast']:,.0f} (fast) env steps/s")
-    all_cores = {f"{k}_all_cores_env_steps_per_s": r["env_steps_per_s"]
-                 for k, r in per_core.items() if isinstance(r, dict)}
-    if "skipped" in per_core:
-        all_cores["all_cores_skipped"] = per_core["skipped"]
     return {"paper_env_steps_per_s": paper["env_steps_per_s"],
             "fast_env_steps_per_s": fast["env_steps_per_s"], **all_cores,
             "paper_float32_env_steps_per_s": paper32["env_steps_per_s"],
@@ -145,7 +145,7 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
             "paper_target": PAPER_TARGET, "fast_target": FAST_TARGET, "runs": runs}
 
 
-def _one_trial_per_core(chunks: int, paper_updates: int, fast_updates_: int) -> dict[str, Any]:
+def _one_trial_per_core(chunks: int, paper_chunk: int, fast_chunk: int) -> dict[str, Any]:
     """Both presets with as many trials as CPU devices, one per device (how ``normrl train
     --seeds 10`` uses a machine: its seeds split over the devices), or why not."""
     import jax
@@ -154,7 +154,7 @@ def _one_trial_per_core(chunks: int, paper_updates: int, fast_updates_: int) -> 
     if devices < 2:
         return {"skipped": f"{devices} {jax.default_backend()} device; `normrl bench` asks for "
                            "one CPU device per core before JAX starts (normrl.train.devices)"}
-    return {"paper": preset_throughput("paper", chunks=chunks, updates_per_chunk=paper_updates,
+    return {"paper": preset_throughput("paper", chunks=chunks, updates_per_chunk=paper_chunk,
                                        seeds=devices),
-            "fast": preset_throughput("fast", chunks=chunks, updates_per_chunk=fast_updates_,
+            "fast": preset_throughput("fast", chunks=chunks, updates_per_chunk=fast_chunk,
                                       seeds=devices)}
