@@ -28,8 +28,8 @@ import numpy as np
 
 from normrl._io import write_json_atomic
 from normrl.envs.base import batch_step_autoreset
-from normrl.train.devices import seed_mesh, shard_over_seeds
 from normrl.train.config import TrainConfig
+from normrl.train.devices import seed_mesh, shard_over_seeds
 from normrl.train.networks import apply_mlp, init_actor_critic
 
 # the vmapped entry points only call trainer.init / trainer.train_chunk: they serve IPPO as well
