@@ -23,6 +23,7 @@ import optax
 
 from normrl.train.config import TrainConfig
 from normrl.train.networks import actor_critic, apply_mlp, init_actor_critic
+from normrl.train.shuffle import shuffled_indices
 
 
 class Runner(NamedTuple):
@@ -158,7 +159,7 @@ class PPO:
             return (optax.apply_updates(params, updates), opt_state), info
 
         def epoch(carry, key):
-            order = jax.random.permutation(key, c.batch_size)
+            order = shuffled_indices(key, c.batch_size)
             shuffled = jax.tree.map(
                 lambda x: x[order].reshape((c.num_minibatches, c.minibatch_size) + x.shape[1:]),
                 flat)
