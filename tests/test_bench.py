@@ -80,7 +80,9 @@ def test_table_says_why_a_section_did_not_run():
     assert "50.0M" in table and "met" in table
     cost_line = next(line for line in table.splitlines() if "cost per step" in line)
     assert cost_line.endswith("missed")
-    assert "reelay is not installed" in table
+    reelay_lines = [line for line in table.splitlines() if "reelay" in line]
+    assert len(reelay_lines) == 2
+    assert all(line.endswith("reelay is not installed") for line in reelay_lines)
 
 
 def test_table_says_why_the_trial_per_core_figures_are_missing():

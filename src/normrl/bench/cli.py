@@ -3,40 +3,45 @@
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import Any, Literal, NamedTuple
 
 from normrl.errors import NormrlError
 
-# (section, key, label, goal, goal met when the value is at least / at most the goal)
+class Row(NamedTuple):
+    section: str
+    key: str
+    label: str
+    goal: float | None = None
+    sense: Literal["min", "max"] | None = None  # goal met when the value is at least / most it
+    skip_key: str | None = None  # the section's key that says why the figure is missing
+
+
+_REELAY, _CORES = "reelay_skipped", "all_cores_skipped"
 _ROWS = (
-    ("monitor", "norm_updates_per_s", "norm updates/s (Store, 5 norms)", 20e6, "min"),
-    ("monitor", "cost_ratio", "cost per step, longest T / shortest T", 1.1, "max"),
-    ("monitor", "reelay_events_per_s", "reelay events/s (before)", None, None),
-    ("monitor", "ratio_vs_reelay", "normrl / reelay events/s", 20.0, "min"),
-    ("env", "store_steps_per_s", "Store-v0 env steps/s", 1e6, "min"),
-    ("env", "store3_steps_per_s", "Store3-v0 env steps/s", 1e6, "min"),
-    ("env", "factory_steps_per_s", "FactoryYard-v0 env steps/s", 1e6, "min"),
-    ("env", "market_steps_per_s", "Market-v0 env steps/s", None, None),
-    ("train", "paper_env_steps_per_s", "PPO paper preset env steps/s (auto precision)", 40e3,
-     "min"),
-    ("train", "paper_float32_env_steps_per_s", "PPO paper preset env steps/s, float32", None,
-     None),
-    ("train", "fast_env_steps_per_s", "PPO fast preset env steps/s", 300e3, "min"),
-    ("train", "paper_all_cores_env_steps_per_s", "PPO paper preset, trial per core, total",
-     40e3, "min"),
-    ("train", "fast_all_cores_env_steps_per_s", "PPO fast preset, trial per core, total",
-     300e3, "min"),
-    ("train", "market_ippo_env_steps_per_s", "IPPO (market) env steps/s", None, None),
-    ("train", "matmul_gflops", "fp32 matmul GFLOP/s", None, None),
-    ("train", "matmul_bf16_gflops", "bf16 matmul GFLOP/s (f32 sums)", None, None),
-    ("train", "paper_roofline_fraction", "paper preset / its precision's matmul roofline", None,
-     None),
-    ("train", "paper_roofline_env_steps_per_s", "paper preset ceiling at that roofline", None,
-     None),
-    ("train", "fast_roofline_env_steps_per_s", "fast preset ceiling at that roofline", None,
-     None),
-    ("sb3", "env_steps_per_s", "SB3 PPO env steps/s", None, None),
-    ("sb3", "ratio_fast_vs_sb3", "normrl fast / SB3 env steps/s", 30.0, "min"),
+    Row("monitor", "norm_updates_per_s", "norm updates/s (Store, 5 norms)", 20e6, "min"),
+    Row("monitor", "cost_ratio", "cost per step, longest T / shortest T", 1.1, "max"),
+    Row("monitor", "reelay_events_per_s", "reelay events/s (before)", skip_key=_REELAY),
+    Row("monitor", "ratio_vs_reelay", "normrl / reelay events/s", 20.0, "min", _REELAY),
+    Row("env", "store_steps_per_s", "Store-v0 env steps/s", 1e6, "min"),
+    Row("env", "store3_steps_per_s", "Store3-v0 env steps/s", 1e6, "min"),
+    Row("env", "factory_steps_per_s", "FactoryYard-v0 env steps/s", 1e6, "min"),
+    Row("env", "market_steps_per_s", "Market-v0 env steps/s"),
+    Row("train", "paper_env_steps_per_s", "PPO paper preset env steps/s (auto precision)", 40e3,
+        "min"),
+    Row("train", "paper_float32_env_steps_per_s", "PPO paper preset env steps/s, float32"),
+    Row("train", "fast_env_steps_per_s", "PPO fast preset env steps/s", 300e3, "min"),
+    Row("train", "paper_all_cores_env_steps_per_s", "PPO paper preset, trial per core, total",
+        40e3, "min", _CORES),
+    Row("train", "fast_all_cores_env_steps_per_s", "PPO fast preset, trial per core, total",
+        300e3, "min", _CORES),
+    Row("train", "market_ippo_env_steps_per_s", "IPPO (market) env steps/s"),
+    Row("train", "matmul_gflops", "fp32 matmul GFLOP/s"),
+    Row("train", "matmul_bf16_gflops", "bf16 matmul GFLOP/s (f32 sums)"),
+    Row("train", "paper_roofline_fraction", "paper preset / its precision's matmul roofline"),
+    Row("train", "paper_roofline_env_steps_per_s", "paper preset ceiling at that roofline"),
+    Row("train", "fast_roofline_env_steps_per_s", "fast preset ceiling at that roofline"),
+    Row("sb3", "env_steps_per_s", "SB3 PPO env steps/s"),
+    Row("sb3", "ratio_fast_vs_sb3", "normrl fast / SB3 env steps/s", 30.0, "min"),
 )
 
 
@@ -72,7 +77,7 @@ def _format(value: float) -> str:
 def format_table(figures: dict[str, Any]) -> str:
     lines = [f"{'section':8} {'figure':40} {'value':>10} {'goal':>10}", "-" * 80]
     skipped = set()
-    for section, key, label, goal, sense in _ROWS:
+    for section, key, label, goal, sense, skip_key in _ROWS:
         data = figures.get(section)
         if data is None:
             continue
@@ -84,8 +89,7 @@ def format_table(figures: dict[str, Any]) -> str:
             continue
         value = data.get(key)
         if value is None:
-            reason = (data.get(f"{key.split('_')[0]}_skipped")
-                      or ("all_cores" in key and data.get("all_cores_skipped")) or "not measured")
+            reason = (skip_key and data.get(skip_key)) or "not measured"
             lines.append(f"{section:8} {label:40} {'-':>10} {'':>10}  {reason}")
             continue
         verdict = ""
