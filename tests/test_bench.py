@@ -92,6 +92,16 @@ def test_table_says_why_the_trial_per_core_figures_are_missing():
     assert len(lines) == 2 and all(line.endswith("1 cpu device; ask for more") for line in lines)
 
 
+def test_table_says_which_figures_quick_leaves_out():
+    figures = {"train": {"fast_env_steps_per_s": 1.5e5, "paper_float32_env_steps_per_s": None,
+                         "market_ippo_env_steps_per_s": None,
+                         "quick_skipped": "not measured with --quick"}}
+    table = format_table(figures).splitlines()
+    left_out = [line for line in table if line.endswith("not measured with --quick")]
+    assert len(left_out) == 2
+    assert any("float32" in line for line in left_out) and any("IPPO" in line for line in left_out)
+
+
 def test_unknown_section_is_refused():
     with pytest.raises(ValueError, match="unknown bench section"):
         run_bench(TINY, ("gpu",))

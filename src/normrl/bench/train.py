@@ -99,23 +99,27 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
     chunks = 1 if quick else 3
     paper_updates = 1 if quick else 2
     paper = preset_throughput("paper", chunks=chunks, updates_per_chunk=paper_updates)
-    paper32 = (paper if paper["precision"] == "float32" else
+    # --quick keeps to the figures with a goal: each program here costs 6-8 s to compile
+    paper32 = (paper if paper["precision"] == "float32" else None if quick else
                preset_throughput("paper", chunks=chunks, updates_per_chunk=paper_updates,
                                  precision="float32"))
     fast = preset_throughput("fast", chunks=chunks, updates_per_chunk=fast_updates(quick))
-    market = preset_throughput("fast", "Market-v0", chunks=chunks,
-                               updates_per_chunk=2 if quick else 8, multi_agent=True,
-                               **EXP5_SETTING)
+    market = None if quick else preset_throughput("fast", "Market-v0", chunks=chunks,
+                                                  updates_per_chunk=8, multi_agent=True,
+                                                  **EXP5_SETTING)
     per_core = _one_trial_per_core(chunks, paper_updates, fast_updates(quick))
     peak = {k: gflops[r["precision"]] for k, r in (("paper", paper), ("fast", fast))}
     fraction = paper["env_steps_per_s"] * paper["flops_per_env_step"] / (peak["paper"] * 1e9)
     # the most env steps/s the matmul rate allows each preset: its FLOPs alone, at peak
     ceiling = {k: peak[k] * 1e9 / r["flops_per_env_step"] for k, r in (("paper", paper),
                                                                       ("fast", fast))}
-    runs = {"paper": paper, "fast": fast, "market_ippo": market,
+    runs = {"paper": paper, "fast": fast,
             **{f"{k}_all_cores": r for k, r in per_core.items() if isinstance(r, dict)}}
-    if paper32 is not paper:
+    if market is not None:
+        runs["market_ippo"] = market
+    if paper32 is not None and paper32 is not paper:
         runs["paper_float32"] = paper32
+    quick_only = {"quick_skipped": "not measured with --quick"} if quick else {}
     for name, r in runs.items():
         log(f"{name:>13}, {r['env']:>10}: {r['env_steps_per_s']:>10,.0f} env steps/s "
             f"(compile {r['compile_s']:.1f} s; {r['precision']}; {r['agents']} agent(s), "
@@ -132,11 +136,11 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
         f"allows {ceiling['paper']:,.0f} (paper) and {ceiling['fast']:,.0f} (fast) env steps/s")
     return {"paper_env_steps_per_s": paper["env_steps_per_s"],
             "fast_env_steps_per_s": fast["env_steps_per_s"], **all_cores,
-            "paper_float32_env_steps_per_s": paper32["env_steps_per_s"],
+            "paper_float32_env_steps_per_s": paper32 and paper32["env_steps_per_s"],
             "paper_precision": paper["precision"], "fast_precision": fast["precision"],
-            "market_ippo_env_steps_per_s": market["env_steps_per_s"],
+            "market_ippo_env_steps_per_s": market and market["env_steps_per_s"],
             "paper_compile_s": paper["compile_s"], "fast_compile_s": fast["compile_s"],
-            "market_ippo_compile_s": market["compile_s"],
+            "market_ippo_compile_s": market and market["compile_s"], **quick_only,
             "paper_roofline_fraction": fraction, "matmul_gflops": gflops["float32"],
             "matmul_bf16_gflops": gflops["bfloat16"],
             "fast_roofline_fraction": fast["env_steps_per_s"] / ceiling["fast"],
