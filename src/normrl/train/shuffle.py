@@ -3,9 +3,9 @@
 ``jax.random.permutation`` shuffles by two key-value sorts, and XLA's CPU sort calls a
 comparator per comparison: for the fast preset's 8,192 samples it took 3.0 ms per epoch, a
 quarter of a whole PPO update (docs/benchmarks.md). :func:`shuffled_indices` builds a
-pseudorandom permutation from a keyed Feistel network instead: a bijection of the 2^k indices
-above ``n``, computed element by element, whose images below ``n`` are then compacted in
-order (cycle-walking done as one prefix sum). It is O(2^k) elementwise work and one scatter,
+pseudorandom permutation from a keyed Feistel network instead: a bijection of range(2^k), the
+smallest such range (k even) that holds ``n``, computed element by element, whose images
+below ``n`` are then compacted in order (cycle-walking done as one prefix sum). It is O(2^k) elementwise work and one scatter,
 about 0.2 ms for 8,192 indices.
 
 The permutation is not drawn uniformly from all n! (no key of a few words could), but each
