@@ -5,8 +5,8 @@ comparator per comparison: for the fast preset's 8,192 samples it took 3.0 ms pe
 quarter of a whole PPO update (docs/benchmarks.md). :func:`shuffled_indices` builds a
 pseudorandom permutation from a keyed Feistel network instead: a bijection of range(2^k), the
 smallest such range (k even) that holds ``n``, computed element by element, whose images
-below ``n`` are then compacted in order (cycle-walking done as one prefix sum). It is O(2^k) elementwise work and one scatter,
-about 0.2 ms for 8,192 indices.
+below ``n`` are then compacted in order (cycle-walking done as one prefix sum). It is O(2^k)
+elementwise work and one scatter: about 0.4 ms for 8,192 indices, against 3.4 ms.
 
 The permutation is not drawn uniformly from all n! (no key of a few words could), but each
 round mixes with a full-avalanche integer hash, so which samples share a minibatch looks
