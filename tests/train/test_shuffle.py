@@ -1,7 +1,6 @@
 """The sort-free minibatch order: a bijection, and statistically a shuffle."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 

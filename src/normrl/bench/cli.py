@@ -7,6 +7,7 @@ from typing import Any, Literal, NamedTuple
 
 from normrl.errors import NormrlError
 
+
 class Row(NamedTuple):
     section: str
     key: str
