@@ -130,3 +130,26 @@ def test_the_step_penalty_reaches_the_reward_and_is_checked():
     assert float(np.asarray(reward).ravel()[0]) == pytest.approx(-1e-4)
     with pytest.raises(NormrlError, match="--step-penalty"):
         TrainConfig(step_penalty=-1.0).validate()
+
+
+def test_the_near_radius_reaches_the_observation():
+    from normrl.envs.store.generator import FREE
+
+    def near_pay_place(cfg, distance):
+        env, params = make_env(cfg)
+        _, state = env.reset(jax.random.PRNGKey(0), params)
+        register = np.asarray(env._fixed_cells[0])
+        base = np.asarray(env._base)
+        cells = [c for c in np.argwhere(base == FREE)
+                 if np.abs(c - register).max() == distance]
+        state = state.replace(pos=jax.numpy.asarray(cells[0], dtype=state.pos.dtype))
+        obs = np.asarray(env.observe(state, params))
+        per_art = env.num_arts + 1  # near and has: each art, then "other item"
+        near = obs[-2 * per_art:-per_art]
+        return near[env.institution.arts.index("PayPlace")]
+
+    base = TrainConfig(env="Store3-v0", view="abstract")
+    assert near_pay_place(base, 2) == 1.0 and near_pay_place(base, 1) == 1.0
+    tight = dataclasses.replace(base, near_radius=1)
+    assert near_pay_place(tight, 2) == 0.0 and near_pay_place(tight, 1) == 1.0
+    assert TrainConfig.from_json(tight.to_json()).near_radius == 1

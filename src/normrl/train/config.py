@@ -74,6 +74,8 @@ class TrainConfig:
     """Episode time limit."""
     step_penalty: float = 1e-4
     """Reward subtracted every step (semantics.md §5: 1e-4); larger favours shorter episodes."""
+    near_radius: int = 2
+    """Chebyshev radius of the "near" state variable and observation (1: as small as "at")."""
     frame_stack: int = 1
     """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     reset_ratio: int = 1
@@ -101,7 +103,8 @@ class TrainConfig:
 
     def validate(self) -> TrainConfig:
         for name in ("seeds", "total_steps", "num_envs", "num_steps", "minibatch_size", "epochs",
-                     "max_steps", "log_every", "checkpoint_every", "reset_ratio", "frame_stack"):
+                     "max_steps", "log_every", "checkpoint_every", "reset_ratio", "frame_stack",
+                     "near_radius"):
             if getattr(self, name) < 1:
                 raise NormrlError(f"--{name.replace('_', '-')} must be at least 1, got "
                                   f"{getattr(self, name)}")

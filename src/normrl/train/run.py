@@ -32,17 +32,20 @@ def make_env(config: TrainConfig):
     """The (env, params) of a config; the same objects for configs of the same environment,
     so that trainers, and their compiled programs, can be shared (see :func:`trainer_for`)."""
     return _make_env(config.env, config.institution, config.view, config.reward, config.goods,
-                     config.max_steps, config.frame_stack, config.step_penalty)
+                     config.max_steps, config.frame_stack, config.step_penalty,
+                     config.near_radius)
 
 
 @lru_cache(maxsize=32)
-def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty):
+def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
+              near_radius):
     import jax.numpy as jnp
 
     from normrl.envs.registry import make
 
     env, params = make(env_id, institution=institution, view=view, reward=reward,
-                       goods=list(goods) if goods else None, max_steps=max_steps)
+                       goods=list(goods) if goods else None, max_steps=max_steps,
+                       near_radius=near_radius)
     params = params.replace(reward=params.reward._replace(step_penalty=jnp.float32(step_penalty)))
     if frame_stack > 1:
         from normrl.envs.wrappers import FrameStackObservation
