@@ -58,3 +58,40 @@ def test_unknown_names_are_refused():
         make("Store-v0", view="abstracted")
     with pytest.raises(ValueError, match="num_items"):
         make("Store-v0", items=5)
+
+
+@pytest.mark.parametrize("name", ["Store3-v0", "FactoryYard-v0", "Market-v0"])
+@pytest.mark.parametrize("view", ["standard", "abstract"])
+def test_observe_at_appends_the_at_relation_and_nothing_else(name, view):
+    import numpy as np
+
+    env, params = make(name, view=view)
+    env_at, params_at = make(name, view=view, observe_at=True)
+    plain, _ = env.reset(jax.random.key(3), params)
+    with_at, _ = env_at.reset(jax.random.key(3), params_at)
+    size = env.observation_size
+    extra = env_at.observation_size - size
+    assert extra == (len(env.domain.objects) if view == "standard" else env.num_arts + 1)
+    np.testing.assert_array_equal(np.asarray(with_at)[..., :size], np.asarray(plain))
+    assert set(np.unique(np.asarray(with_at)[..., size:])) <= {0.0, 1.0}
+
+
+def test_observe_at_tells_paying_from_two_cells_from_paying_at_the_register():
+    import numpy as np
+
+    from normrl.envs.store.generator import FREE
+
+    env, params = make("Store3-v0", view="abstract", observe_at=True)
+    _, state = env.reset(jax.random.key(0), params)
+    register = np.asarray(env._fixed_cells[0])
+    pay_place = env.institution.arts.index("PayPlace")
+    per_art = env.num_arts + 1
+    seen = {}
+    for cell in np.argwhere(np.asarray(env._base) == FREE):
+        distance = int(np.abs(cell - register).max())
+        if distance in (1, 2) and distance not in seen:
+            obs = np.asarray(env.observe(state.replace(pos=jax.numpy.asarray(cell, jax.numpy.int32)),
+                                         params))
+            near, at = obs[-3 * per_art:-2 * per_art], obs[-per_art:]
+            seen[distance] = (near[pay_place], at[pay_place])
+    assert seen == {1: (1.0, 1.0), 2: (1.0, 0.0)}

@@ -21,6 +21,7 @@ class LatticeWorld(Environment[State, Params]):
     BEHAVIOR_NAMES: tuple[str, ...] = ()
     MOVEMENT_BEHAVIORS: tuple[int, ...] = ()
     NUM_RAYS: int = 7
+    observe_at: bool = False  # whether the observation ends with ``at`` (views.py)
 
     @property
     def num_arts(self) -> int:
@@ -31,7 +32,7 @@ class LatticeWorld(Environment[State, Params]):
         return views.observation_size(
             self.view, rays=self.NUM_RAYS, num_objects=len(self.domain.objects),
             num_behaviors=len(self.BEHAVIOR_NAMES), num_arts=self.num_arts,
-            num_acts=len(self.institution.acts))
+            num_acts=len(self.institution.acts), observe_at=self.observe_at)
 
     @property
     def num_actions(self) -> int:

@@ -22,6 +22,8 @@ Parameters (all keyword, all optional):
 * ``goods``: an object name or a list of them; with a list, every episode draws its Goods
   uniformly from it (randomised grounding, without recompiling).
 * ``max_steps`` (2000), ``transfer_range`` (2), ``near_radius`` (2).
+* ``observe_at``: end the observation with ``at`` per object or art (default False; it
+  changes the observation size, see :mod:`normrl.envs.views`).
 """
 
 from __future__ import annotations
@@ -68,7 +70,8 @@ def _grounding(grounding: Grounding | dict | str | Path | None,
 
 
 @lru_cache(maxsize=64)
-def _env(name: str, inst: Institution, items: int | None, view: str) -> Any:
+def _env(name: str, inst: Institution, items: int | None, view: str,
+         observe_at: bool = False) -> Any:
     # environments hold no episode data, so one object per configuration is shared, and with
     # it the functions jitted on it (``env.jit_step``, the planner's expander)
     if name in ("Store-v0", "Store3-v0"):
@@ -76,12 +79,12 @@ def _env(name: str, inst: Institution, items: int | None, view: str) -> Any:
         if name == "Store3-v0" and items not in (None, 3):
             raise ValueError("Store3-v0 has 3 items; use Store-v0 for items=13")
         return StoreEnv(inst, num_items=3 if name == "Store3-v0" else (items or 13),
-                        view=view)  # type: ignore[arg-type]
+                        view=view, observe_at=observe_at)  # type: ignore[arg-type]
     if name == "FactoryYard-v0":
         from normrl.envs.factory_yard.env import FactoryYardEnv
         if items is not None:
             raise ValueError("FactoryYard-v0 takes no 'items'")
-        return FactoryYardEnv(inst, view=view)  # type: ignore[arg-type]
+        return FactoryYardEnv(inst, view=view, observe_at=observe_at)  # type: ignore[arg-type]
     raise ValueError(f"unknown environment '{name}'; expected one of {', '.join(ENV_IDS)}")
 
 
@@ -89,7 +92,7 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
          items: int | None = None, view: str = "standard", reward: str = "adherence",
          grounding: Grounding | dict | str | Path | None = None,
          goods: str | Sequence[str] | None = None, max_steps: int = 2000,
-         **world: Any) -> tuple[Environment, Any]:
+         observe_at: bool = False, **world: Any) -> tuple[Environment, Any]:
     """Build a registered environment and its params (see the module docstring)."""
     name = name.removeprefix("normrl/")
     if name in MULTI_AGENT_ENV_IDS:
@@ -97,8 +100,8 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
 
         return make_market(name, institution=institution or "market", items=items, view=view,
                            reward=reward, grounding=grounding, goods=goods,
-                           max_steps=max_steps, **world)
-    env = _env(name, resolve_institution(institution or "store-basic"), items, view)
+                           max_steps=max_steps, observe_at=observe_at, **world)
+    env = _env(name, resolve_institution(institution or "store-basic"), items, view, observe_at)
     base = _grounding(grounding, env.default_grounding())
     if goods is None:
         groundings = [base]

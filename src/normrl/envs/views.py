@@ -4,7 +4,7 @@ Both views share one layout (the Unity ML-Agents ray-perception layout, then the
 state)::
 
     for each of the R rays:  tags[T] (one-hot of what the ray hit) | missed | distance
-    heading (sin, cos) | motion (dy, dx) | executed[E] | near[T'] | has[T']
+    heading (sin, cos) | motion (dy, dx) | executed[E] | near[T'] | has[T'] [| at[T']]
 
 * ``standard``: tags are the domain's objects (every item type, the register, the door, ...)
   plus one "obstacle" tag (walls, shelves): T = O + 1; E = B (every behavior); near and has
@@ -14,6 +14,10 @@ state)::
   ungrounded item as "other item" and any other ungrounded object as "obstacle"; E = K (which
   acts were executed); near and has per art plus "other item" (T' = M + 1). Size
   ``R (M + 4) + 4 + K + 2 (M + 1)``: it depends on the institution alone.
+
+``at[T']`` is there only in environments built with ``observe_at=True``: the relation the
+spatial norms read (Chebyshev distance 1), which the paper's feature list leaves out. Without
+it, a robot cannot always tell a transfer from 2 cells from one at the register.
 
 Actions: ``standard`` = every behavior of the agent; ``abstract`` = the movement primitives,
 then one action per institution act, which performs the first of the agent's behaviors the
@@ -44,11 +48,11 @@ def num_tags(view: View, num_objects: int, num_arts: int) -> int:
 
 
 def observation_size(view: View, *, rays: int, num_objects: int, num_behaviors: int,
-                     num_arts: int, num_acts: int) -> int:
+                     num_arts: int, num_acts: int, observe_at: bool = False) -> int:
     tags = num_tags(view, num_objects, num_arts)
     executed = num_behaviors if view == "standard" else num_acts
     per_object = num_objects if view == "standard" else num_arts + 1
-    return rays * (tags + 2) + 4 + executed + 2 * per_object
+    return rays * (tags + 2) + 4 + executed + (3 if observe_at else 2) * per_object
 
 
 def _abstract_objects(masks: GroundingMasks, is_item: jax.Array, num_arts: int) -> jax.Array:
@@ -90,18 +94,19 @@ def executed_view(view: View, executed: jax.Array, masks: GroundingMasks) -> jax
 def observation(view: View, *, table: jax.Array, hit_code: jax.Array, hit_dist: jax.Array,
                 heading: jax.Array, motion: jax.Array, executed: jax.Array, near: jax.Array,
                 has: jax.Array, masks: GroundingMasks, is_item: jax.Array,
-                num_arts: int) -> jax.Array:
+                num_arts: int, at: jax.Array | None = None) -> jax.Array:
     """float32[D]. ``hit_code`` int[R] is the cell code each ray hit (0 = missed) and
-    ``hit_dist`` float[R] its normalised distance (1 when missed)."""
+    ``hit_dist`` float[R] its normalised distance (1 when missed); ``at`` (bool[O]) is
+    appended when given."""
     missed = hit_code == 0
     rays = jnp.concatenate([table[hit_code], missed[:, None].astype(jnp.float32),
                             hit_dist[:, None]], axis=1).reshape(-1)
     angle = heading.astype(jnp.float32) * (jnp.pi / 4)
+    relations = (near, has) if at is None else (near, has, at)
     return jnp.concatenate([
         rays, jnp.stack([jnp.sin(angle), jnp.cos(angle)]), motion.astype(jnp.float32),
         executed_view(view, executed, masks),
-        per_object(view, near, masks, is_item, num_arts),
-        per_object(view, has, masks, is_item, num_arts)])
+        *(per_object(view, r, masks, is_item, num_arts) for r in relations)])
 
 
 def num_actions(view: View, num_behaviors: int, movement: tuple[int, ...], num_acts: int) -> int:

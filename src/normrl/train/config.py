@@ -76,6 +76,8 @@ class TrainConfig:
     """Reward subtracted every step (semantics.md §5: 1e-4); larger favours shorter episodes."""
     near_radius: int = 2
     """Chebyshev radius of the "near" state variable and observation (1: as small as "at")."""
+    observe_at: bool = False
+    """End the observation with "at" (distance 1) per art: a larger input, not the paper's."""
     frame_stack: int = 1
     """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     reset_ratio: int = 1

@@ -100,8 +100,10 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
 
     name = "FactoryYard"
 
-    def __init__(self, institution: Institution, view: views.View = "standard"):
+    def __init__(self, institution: Institution, view: views.View = "standard",
+                 observe_at: bool = False):
         self.institution, self.view = institution, views.check_view(view)
+        self.observe_at = observe_at
         self.domain = factory_domain()
         self.monitor = Monitor(institution)
         self.layout, belt = parse()
@@ -173,12 +175,13 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
         boxes = self.belt_boxes(state)
         cells = jnp.where((boxes > 0)[:, None], self._belt, -1)  # a box shows its type
         hit_code, hit_dist = self._caster.cast(state.pos, state.heading, cells, boxes + 1)
-        _, near, has = self.relations(state, params)
+        at, near, has = self.relations(state, params)
         table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
         return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,
                                  heading=state.heading, motion=state.motion,
                                  executed=state.executed, near=near, has=has, masks=state.masks,
-                                 is_item=self._is_item, num_arts=self.num_arts)
+                                 is_item=self._is_item, num_arts=self.num_arts,
+                                 at=at if self.observe_at else None)
 
     def reset(self, key: jax.Array, params: FactoryParams):
         k_grounding, k_episode = jax.random.split(key)

@@ -120,11 +120,13 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
     BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS, NUM_RAYS = BEHAVIORS, MOVEMENT, RAYS
 
     def __init__(self, institution: Institution, num_items: int = 13,
-                 view: views.View = "standard", extras: Sequence[Institution] = ()):
+                 view: views.View = "standard", extras: Sequence[Institution] = (),
+                 observe_at: bool = False):
         if num_items not in LAYOUTS:
             raise ValueError(f"num_items must be one of {sorted(LAYOUTS)}, not {num_items}")
         self.name = f"Market{num_items}"
         self.institution, self.num_items, self.view = institution, num_items, views.check_view(view)
+        self.observe_at = observe_at
         self.extras: tuple[Institution, ...] = tuple(extras)
         concurrent.check_names((institution,) + self.extras)
         self.domain = market_domain(num_items)
@@ -261,17 +263,19 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
 
     def observe(self, state: MarketState, params: MarketParams) -> jax.Array:
         cells, codes = self.changing_cells(state.item_cell, state.pos)
-        _, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
+        at, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
         table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
 
-        def one(pos, heading, motion, executed, near, has):
+        def one(pos, heading, motion, executed, near, has, at):
             hit_code, hit_dist = self._caster.cast(pos, heading, cells, codes)
             return views.observation(self.view, table=table, hit_code=hit_code,
                                      hit_dist=hit_dist, heading=heading, motion=motion,
                                      executed=executed, near=near, has=has, masks=state.masks,
-                                     is_item=self._is_item, num_arts=self.num_arts)
+                                     is_item=self._is_item, num_arts=self.num_arts,
+                                     at=at if self.observe_at else None)
 
-        return jax.vmap(one)(state.pos, state.heading, state.motion, state.executed, near, has)
+        return jax.vmap(one)(state.pos, state.heading, state.motion, state.executed, near, has,
+                             at)
 
     def reset(self, key: jax.Array, params: MarketParams) -> tuple[jax.Array, MarketState]:
         k_grounding, k_place = jax.random.split(key)
@@ -383,10 +387,10 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
 
 @lru_cache(maxsize=16)
 def _market_env(institution: Institution, items: int, view: str,
-                extras: tuple[Institution, ...] = ()) -> MarketEnv:
+                extras: tuple[Institution, ...] = (), observe_at: bool = False) -> MarketEnv:
     # one object per configuration, as the registry does, so jitted functions are shared
     return MarketEnv(institution, num_items=items, view=view,  # type: ignore[arg-type]
-                     extras=extras)
+                     extras=extras, observe_at=observe_at)
 
 
 InstitutionSpec = str | Path | Institution
@@ -399,7 +403,7 @@ def make_market(name: str = ENV_ID, *, institution: InstitutionSpec = "market",
                 max_steps: int = 2000,
                 extra_institutions: Sequence[InstitutionSpec | tuple[InstitutionSpec,
                                                                      GroundingSpec]] = (),
-                **world: Any) -> tuple[MarketEnv, MarketParams]:
+                observe_at: bool = False, **world: Any) -> tuple[MarketEnv, MarketParams]:
     """``Market-v0``: as :func:`normrl.envs.make`, with the Market institution by default.
 
     ``extra_institutions``: institutions monitored on the same trajectory besides the main
@@ -412,7 +416,7 @@ def make_market(name: str = ENV_ID, *, institution: InstitutionSpec = "market",
         raise ValueError(f"make_market builds {ENV_ID}, not '{name}'")
     pairs = [e if isinstance(e, tuple) else (e, None) for e in extra_institutions]
     extras = tuple(resolve_institution(i) for i, _ in pairs)
-    env = _market_env(resolve_institution(institution), items or 13, view, extras)
+    env = _market_env(resolve_institution(institution), items or 13, view, extras, observe_at)
     base = _grounding(grounding, env.default_grounding())
     names = [] if goods is None else [goods] if isinstance(goods, str) else list(goods)
     groundings = [base.replace(arts={"Goods": g}) for g in names] or [base]

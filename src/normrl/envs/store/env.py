@@ -121,11 +121,12 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
     BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS, NUM_RAYS = BEHAVIORS, MOVEMENT, RAYS
 
     def __init__(self, institution: Institution, num_items: int = 13,
-                 view: views.View = "standard"):
+                 view: views.View = "standard", observe_at: bool = False):
         if num_items not in LAYOUTS:
             raise ValueError(f"num_items must be one of {sorted(LAYOUTS)}, not {num_items}")
         self.name = f"Store{num_items}"
         self.institution, self.num_items, self.view = institution, num_items, views.check_view(view)
+        self.observe_at = observe_at
         self.domain = store_domain(num_items)
         self.monitor = Monitor(institution)
         self.layout = Layout.parse(LAYOUTS[num_items])
@@ -202,12 +203,13 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
     def observe(self, state: StoreState, params: StoreParams) -> jax.Array:
         hit_code, hit_dist = self._caster.cast(state.pos, state.heading, state.item_cell,
                                                self._item_codes)
-        _, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
+        at, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
         table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
         return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,
                                  heading=state.heading, motion=state.motion,
                                  executed=state.executed, near=near, has=has, masks=state.masks,
-                                 is_item=self._is_item, num_arts=self.num_arts)
+                                 is_item=self._is_item, num_arts=self.num_arts,
+                                 at=at if self.observe_at else None)
 
     def reset(self, key: jax.Array, params: StoreParams) -> tuple[jax.Array, StoreState]:
         k_grounding, k_place = jax.random.split(key)
