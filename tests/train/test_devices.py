@@ -168,3 +168,15 @@ def test_ippo_splits_its_seeds_too():
               bool(np.isfinite(metrics["episode_return"]).all()))
     """
     assert _python(code, **{ENV_VAR: "2"}).split() == ["2", "True"]
+
+
+def test_the_monitor_bench_shares_its_environments_over_the_devices():
+    code = """
+        from normrl.train.devices import request_host_devices
+        request_host_devices()
+        from normrl.bench.monitor import throughput
+        for envs in (4, 3):  # 3 environments do not split over 2 devices: one holds them
+            run = throughput(envs=envs, steps=16, repeats=1, log=lambda line: None)
+            print(run["host_devices"])
+    """
+    assert _python(code, **{ENV_VAR: "2"}).split() == ["2", "1"]

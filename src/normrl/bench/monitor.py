@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from normrl.bench import common
+from normrl.train.devices import even_mesh, mesh_size, shard_axis
 
 THROUGHPUT_TARGET = 20e6  # norm-updates per second (issue 2)
 MAX_COST_RATIO = 1.1
@@ -35,20 +36,13 @@ def throughput(envs: int = 4096, steps: int = 2000, repeats: int = 7,
     masks = common.battery_and_drill_masks(setting, envs)
     frames = common.random_frames(jax.random.PRNGKey(0), steps, envs, len(domain.agents),
                                   len(domain.behaviors), len(domain.objects))
-    devices = jax.devices()
-    if len(devices) > 1:
-        from jax.sharding import Mesh, NamedSharding
-        from jax.sharding import PartitionSpec as P
-
-        if envs % len(devices):
-            raise ValueError(f"envs ({envs}) must be a multiple of the {len(devices)} devices")
-        mesh = Mesh(np.array(devices), ("env",))
-        masks = jax.device_put(masks, NamedSharding(mesh, P("env")))
-        frames = jax.device_put(frames, NamedSharding(mesh, P(None, "env")))
+    mesh = even_mesh(envs, "env")  # as many devices as share the environments evenly
+    masks, frames = shard_axis(masks, mesh, 0), shard_axis(frames, mesh, 1)  # frames: [T, E]
+    devices = mesh_size(mesh)
     frame_bytes = sum(v.nbytes for v in frames.values())
     log(f"{envs} environments x {norms} norms x {steps} steps ({envs * norms * steps / 1e6:.1f}M "
         f"norm-updates a run; Goods=battery for {envs // 2} environments, Goods=drill for "
-        f"{envs - envs // 2}); frames {frame_bytes / 2**20:.0f} MiB on {len(devices)} "
+        f"{envs - envs // 2}); frames {frame_bytes / 2**20:.0f} MiB on {devices} "
         f"{jax.default_backend()} device(s)")
 
     def rollout(masks, frames):
@@ -65,7 +59,7 @@ def throughput(envs: int = 4096, steps: int = 2000, repeats: int = 7,
         return jax.vmap(monitor.run, in_axes=(0, 1))(masks, frames)  # [E, T, N]
 
     figures: dict[str, Any] = {"envs": envs, "steps": steps, "norms": norms, "repeats": repeats,
-                               "host_devices": len(devices), "target_updates_per_s":
+                               "host_devices": devices, "target_updates_per_s":
                                THROUGHPUT_TARGET, "layouts": {}}
     outputs = {}
     for name, fn in (("rollout", rollout), ("vmap(run)", vmap_run)):

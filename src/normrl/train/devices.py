@@ -54,27 +54,38 @@ def devices_for(seeds: int, available: int) -> int:
     return max(n for n in range(1, min(available, seeds) + 1) if seeds % n == 0)
 
 
-def seed_mesh(seeds: int):
-    """A one-axis mesh (``"seed"``) over as many of the default backend's devices as divide
-    ``seeds`` evenly (so each device holds the same number of trials), or None for one."""
+def even_mesh(size: int, axis: str):
+    """A one-axis mesh named ``axis`` over as many of the default backend's devices as divide
+    ``size`` evenly (so each device holds the same share), or None for one device."""
     import jax
     from jax.sharding import Mesh
 
     devices = jax.devices()
-    count = devices_for(seeds, len(devices))
+    count = devices_for(size, len(devices))
     if count == 1:
         return None
-    return Mesh(devices[:count], ("seed",))
+    return Mesh(devices[:count], (axis,))
 
 
-def shard_over_seeds(tree: Any, mesh) -> Any:
-    """``tree`` (leading seed axis on every leaf) placed with its seeds split over ``mesh``."""
+def seed_mesh(seeds: int):
+    """:func:`even_mesh` over the trials (axis ``"seed"``)."""
+    return even_mesh(seeds, "seed")
+
+
+def shard_axis(tree: Any, mesh, axis: int = 0) -> Any:
+    """``tree`` placed with axis ``axis`` of every leaf split over ``mesh``'s one axis."""
     if mesh is None:
         return tree
     import jax
     from jax.sharding import NamedSharding, PartitionSpec
 
-    return jax.device_put(tree, NamedSharding(mesh, PartitionSpec("seed")))
+    spec = PartitionSpec(*(None,) * axis, mesh.axis_names[0])
+    return jax.device_put(tree, NamedSharding(mesh, spec))
+
+
+def shard_over_seeds(tree: Any, mesh) -> Any:
+    """``tree`` (leading seed axis on every leaf) placed with its seeds split over ``mesh``."""
+    return shard_axis(tree, mesh, 0)
 
 
 def mesh_size(mesh) -> int:
