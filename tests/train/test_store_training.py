@@ -38,6 +38,7 @@ def test_small_run_learns_the_store(tmp_path):
 def test_resume_ends_with_the_same_metrics(tmp_path, monkeypatch):
     small = dict(total_steps=6 * 128 * 64, seeds=2, log_every=1, checkpoint_every=2)
     whole = run_training(config(tmp_path, "whole", **small), progress=False)
+    assert len(whole.summary["steps_to_99"]) == 2
 
     calls, real_chunk = {"n": 0}, ppo.train_chunk_vmapped
 

@@ -135,9 +135,12 @@ def format_summary(summary: dict) -> str:
     if rate:
         lines.append(f"throughput: {rate:,.0f} env steps/s after compilation "
                      f"({summary['compile_seconds']:.0f} s to compile)")
-    for i, (final, to90, length) in enumerate(zip(summary["final_adherence"],
-                                                  summary["steps_to_90"],
-                                                  summary["final_episode_length"])):
+    trials = len(summary["final_adherence"])
+    to99 = summary.get("steps_to_99", [None] * trials)  # absent in runs before it existed
+    for i, (final, to90, reached99, length) in enumerate(zip(
+            summary["final_adherence"], summary["steps_to_90"], to99,
+            summary["final_episode_length"])):
         lines.append(f"  trial {i}: final adherence {final:.3f}, 90% adherence at "
-                     f"{steps(to90)} steps, episode length {length:.1f}")
+                     f"{steps(to90)} steps, 99% (1,000 episodes pooled) at {steps(reached99)}, "
+                     f"episode length {length:.1f}")
     return "\n".join(lines)
