@@ -4,6 +4,7 @@ ML-Agents style tags."""
 from __future__ import annotations
 
 import csv
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -95,3 +96,30 @@ def _fmt(value) -> str:
 def read_metrics(path: Path) -> list[dict[str, float]]:
     with open(path, newline="") as handle:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
+
+
+def pooled(rows: list[dict[str, float]], seed: int, enough: int,
+           start: int = 0) -> list[dict[str, float]]:
+    """One trial's rows from ``start`` steps on, each with the episode-weighted adherence
+    rate and episode return of the trailing rows that finish at least ``enough`` episodes
+    (rows before enough episodes have finished are dropped)."""
+    window: deque[tuple[float, float, float]] = deque()  # episodes, adherent, return sum
+    totals = [0.0, 0.0, 0.0]
+    points = []
+    for row in rows:
+        if int(row["seed"]) != seed or row["env_steps"] < start:
+            continue
+        n = row["episodes"]
+        window.append((n, n * row["adherence_rate"], n * row["episode_return"]))
+        totals = [t + v for t, v in zip(totals, window[-1])]
+        while len(window) > 1 and totals[0] - window[0][0] >= enough:
+            totals = [t - v for t, v in zip(totals, window.popleft())]
+        if totals[0] >= enough and totals[0] > 0:
+            points.append({"seed": float(seed), "env_steps": row["env_steps"],
+                           "adherence_rate": totals[1] / totals[0],
+                           "episode_return": totals[2] / totals[0]})
+    return points
+
+
+def steps_to(curve: list[dict[str, float]], threshold: float) -> int | None:
+    return next((int(r["env_steps"]) for r in curve if r["adherence_rate"] >= threshold), None)

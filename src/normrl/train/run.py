@@ -26,6 +26,7 @@ from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
 
 CHECKPOINT = "checkpoint.npz"
+POOLED_EPISODES_99 = 1000
 
 
 def make_env(config: TrainConfig):
@@ -87,32 +88,19 @@ def steps_to_threshold(rows: list[dict], seed: int, min_episodes: float,
     return None
 
 
-def steps_to_pooled_threshold(rows: list[dict], seed: int, episodes: float = 1000,
-                               threshold: float = 0.99) -> int | None:
-    """The first logged env step at which the trailing rows of ``seed``, pooled back until
-    they hold at least ``episodes`` finished episodes, adhere at ≥ ``threshold``. One row of
-    a few hundred episodes is too noisy for 99 %: a policy at 98.5 % shows ≥ 99 % in one row
-    of 300 episodes a third of the time."""
-    mine = [r for r in rows if r["seed"] == seed]
-    for i, row in enumerate(mine):
-        pooled = adherent = 0.0
-        for earlier in reversed(mine[:i + 1]):
-            pooled += earlier["episodes"]
-            adherent += earlier["episodes"] * earlier["adherence_rate"]
-            if pooled >= episodes:
-                break
-        if pooled >= episodes and adherent >= threshold * pooled:
-            return int(row["env_steps"])
-    return None
-
-
 def run_training(config: TrainConfig, resume: bool = False, progress: bool | None = None,
                  stall_timeout: float = 1800.0) -> TrainResult:
     import jax
 
     from normrl.train.checkpoint import load_checkpoint, read_header, save_checkpoint
     from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
-    from normrl.train.metrics import MetricsWriter, aggregate, read_metrics
+    from normrl.train.metrics import (
+        MetricsWriter,
+        aggregate,
+        pooled,
+        read_metrics,
+        steps_to,
+    )
     from normrl.train.ppo import init_vmapped, train_chunk_vmapped
 
     out = Path(config.out)
@@ -202,8 +190,10 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
         "final_adherence": [last[s]["adherence_rate"] for s in range(config.seeds)],
         "steps_to_90": [steps_to_threshold(rows, s, config.num_envs)
                         for s in range(config.seeds)],
-        # pooled over >= 1,000 episodes (steps_to_pooled_threshold)
-        "steps_to_99": [steps_to_pooled_threshold(rows, s) for s in range(config.seeds)],
+        # over the trailing rows pooled to >= 1,000 episodes: one row of a few hundred is too
+        # noisy for 99 % (a policy at 98.5 % reads >= 99 % in a row of 300 a third of the time)
+        "steps_to_99": [steps_to(pooled(rows, s, POOLED_EPISODES_99), 0.99)
+                        for s in range(config.seeds)],
         "final_episode_length": [last[s]["episode_length"] for s in range(config.seeds)],
         # after compilation (None when the whole run was the first, compiling, chunk)
         "env_steps_per_second": (timed_steps / timed_seconds) if timed_seconds else None,
