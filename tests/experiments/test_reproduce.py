@@ -100,3 +100,18 @@ def test_report_verdicts(tmp_path):
     assert "| Success | Success (1/2) | yes | 40 median (1/2) | 0.75 (0.50-1.00) |" in row
     assert "1.50 x (optimum 12.0 steps)" in row
     assert (tmp_path / "figures" / "exp1.png").exists()
+
+
+def test_report_target_counts_99_percent_over_a_thousand_episodes(tmp_path):
+    setting = tmp_path / "exp4-B-abstract"
+    setting.mkdir()
+    (setting / "summary.json").write_text(json.dumps(
+        {"config": {"num_envs": 2, "max_steps": 10, "seeds": 2}}))
+    # seed 0: 1,200 episodes at 99.5 % by step 40; seed 1: a row of 300 at 100 %, then 95 %
+    rows = [(0, 30, 0.99, 600), (1, 30, 1.0, 300), (0, 40, 1.0, 600), (1, 40, 0.95, 800)]
+    (setting / "metrics.csv").write_text(
+        "seed,env_steps,episode_return,adherence_rate,episodes\n"
+        + "".join(f"{s},{t},{a},{a},{e}\n" for s, t, a, e in rows))
+    report = write_report(tmp_path).read_text()
+    line = next(x for x in report.splitlines() if x.startswith("- exp4-B-abstract reaches"))
+    assert "within 1M steps in 1/2 trials" in line and "steps per trial: 40, never" in line

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from normrl.train.cli import format_summary
-from normrl.train.metrics import pooled, steps_to
-from normrl.train.run import POOLED_EPISODES_99, steps_to_threshold
+from normrl.train.metrics import POOLED_EPISODES_99, pooled, steps_to
+from normrl.train.run import steps_to_threshold
 
 
 def rows(seed, *episodes_and_rates):

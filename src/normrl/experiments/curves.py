@@ -25,10 +25,11 @@ def unbiased_from(config: dict[str, Any]) -> int:
     return int(config["num_envs"]) * int(config["max_steps"])
 
 
-def trial_curves(directory: Path, summary: dict[str, Any],
-                 unbiased: bool = True) -> list[list[dict[str, float]]]:
-    """Per trial, its pooled rows (from :func:`unbiased_from` on unless ``unbiased`` is
-    False, as for the figures, whose captions say so)."""
+def trial_curves(directory: Path, summary: dict[str, Any], unbiased: bool = True,
+                 enough: int | None = None) -> list[list[dict[str, float]]]:
+    """Per trial, its rows pooled over at least ``enough`` episodes (default ``num_envs``),
+    from :func:`unbiased_from` on unless ``unbiased`` is False, as for the figures, whose
+    captions say so."""
     from normrl.train.metrics import read_metrics
 
     path = directory / "metrics.csv"
@@ -37,7 +38,8 @@ def trial_curves(directory: Path, summary: dict[str, Any],
     rows = read_metrics(path)
     config = summary["config"]
     start = unbiased_from(config) if unbiased else 0
-    return [pooled(rows, seed, int(config["num_envs"]), start)
+    enough = int(config["num_envs"]) if enough is None else enough
+    return [pooled(rows, seed, enough, start)
             for seed in range(int(config["seeds"]))]
 
 

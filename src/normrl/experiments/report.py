@@ -29,6 +29,7 @@ from normrl.experiments.table import (
     Setting,
     Training,
 )
+from normrl.train.metrics import POOLED_EPISODES_99
 
 SUCCESS_ADHERENCE = 0.9
 CRITERION = (
@@ -85,6 +86,9 @@ class Result(_Verdict):
     evaluation: dict[str, Any] | None
     curves: list[list[dict[str, float]]]
     """Per trial, the pooled training adherence (:mod:`normrl.experiments.curves`)."""
+    curves_99: list[list[dict[str, float]]]
+    """The same pooled over at least 1,000 episodes, as ``steps_to_99`` is: one row of a few
+    hundred episodes is too noisy to say "reached 99 %"."""
 
     @property
     def successes(self) -> tuple[int, int] | None:
@@ -132,7 +136,10 @@ def load_results(out: Path) -> dict[str, Result]:
     for s in SETTINGS:
         summary = _read(out / s.name / "summary.json")
         curves = trial_curves(out / s.name, summary) if summary else []
-        results[s.name] = Result(s, summary, _read(out / s.name / "evaluation.json"), curves)
+        curves_99 = (trial_curves(out / s.name, summary, enough=POOLED_EPISODES_99)
+                     if summary else [])
+        results[s.name] = Result(s, summary, _read(out / s.name / "evaluation.json"), curves,
+                                 curves_99)
     return results
 
 
@@ -289,10 +296,11 @@ def _targets(results: dict[str, Result]) -> list[str]:
     result = results["exp4-B-abstract"]
     if result.summary is None:
         return ["- exp4-B-abstract: not run"]
-    reached = [steps_to(c, 0.99) for c in result.curves]
+    reached = [steps_to(c, 0.99) for c in result.curves_99]
     within = sum(r is not None and r <= 1_000_000 for r in reached)
     shown = ", ".join("never" if r is None else _millions(r) for r in reached)
-    return [(f"- exp4-B-abstract reaches 99% training adherence within 1M steps in {within}/"
+    return [(f"- exp4-B-abstract reaches 99% training adherence (over at least "
+             f"{POOLED_EPISODES_99:,} pooled episodes) within 1M steps in {within}/"
              f"{len(reached)} trials (target: all; steps per trial: {shown}); episode "
              f"length / optimum {_length_ratio(result)} (target <= 1.2).")]
 

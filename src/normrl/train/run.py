@@ -26,7 +26,6 @@ from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
 
 CHECKPOINT = "checkpoint.npz"
-POOLED_EPISODES_99 = 1000
 
 
 def make_env(config: TrainConfig):
@@ -95,6 +94,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
     from normrl.train.checkpoint import load_checkpoint, read_header, save_checkpoint
     from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
     from normrl.train.metrics import (
+        POOLED_EPISODES_99,
         MetricsWriter,
         aggregate,
         pooled,
