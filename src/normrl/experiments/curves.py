@@ -18,29 +18,39 @@ import json
 from pathlib import Path
 from typing import Any
 
-from normrl.train.metrics import pooled, steps_to  # noqa: F401 - re-exported
+from normrl.train.metrics import pooled
 
 
 def unbiased_from(config: dict[str, Any]) -> int:
     return int(config["num_envs"]) * int(config["max_steps"])
 
 
-def trial_curves(directory: Path, summary: dict[str, Any], unbiased: bool = True,
-                 enough: int | None = None) -> list[list[dict[str, float]]]:
-    """Per trial, its rows pooled over at least ``enough`` episodes (default ``num_envs``),
-    from :func:`unbiased_from` on unless ``unbiased`` is False, as for the figures, whose
-    captions say so."""
+def read_rows(directory: Path) -> list[dict[str, float]]:
+    """``directory/metrics.csv`` (no rows when the run has not logged any)."""
     from normrl.train.metrics import read_metrics
 
     path = directory / "metrics.csv"
-    if not path.exists():
+    return read_metrics(path) if path.exists() else []
+
+
+def pool_trials(rows: list[dict[str, float]], summary: dict[str, Any], unbiased: bool = True,
+                enough: int | None = None) -> list[list[dict[str, float]]]:
+    """Per trial, its rows pooled over at least ``enough`` episodes (default ``num_envs``),
+    from :func:`unbiased_from` on unless ``unbiased`` is False, as for the figures, whose
+    captions say so."""
+    if not rows:
         return []
-    rows = read_metrics(path)
     config = summary["config"]
     start = unbiased_from(config) if unbiased else 0
     enough = int(config["num_envs"]) if enough is None else enough
     return [pooled(rows, seed, enough, start)
             for seed in range(int(config["seeds"]))]
+
+
+def trial_curves(directory: Path, summary: dict[str, Any], unbiased: bool = True,
+                 enough: int | None = None) -> list[list[dict[str, float]]]:
+    """:func:`pool_trials` of ``directory``'s metrics."""
+    return pool_trials(read_rows(directory), summary, unbiased, enough)
 
 
 def final(curve: list[dict[str, float]]) -> float | None:

@@ -18,7 +18,8 @@ from normrl.experiments.curves import (
     exp5_trials,
     final,
     plot_exp5,
-    steps_to,
+    pool_trials,
+    read_rows,
     trial_curves,
 )
 from normrl.experiments.table import (
@@ -29,7 +30,7 @@ from normrl.experiments.table import (
     Setting,
     Training,
 )
-from normrl.train.metrics import POOLED_EPISODES_99
+from normrl.train.metrics import POOLED_EPISODES_99, steps_to
 
 SUCCESS_ADHERENCE = 0.9
 CRITERION = (
@@ -135,11 +136,10 @@ def load_results(out: Path) -> dict[str, Result]:
     results = {}
     for s in SETTINGS:
         summary = _read(out / s.name / "summary.json")
-        curves = trial_curves(out / s.name, summary) if summary else []
-        curves_99 = (trial_curves(out / s.name, summary, enough=POOLED_EPISODES_99)
-                     if summary else [])
-        results[s.name] = Result(s, summary, _read(out / s.name / "evaluation.json"), curves,
-                                 curves_99)
+        rows = read_rows(out / s.name) if summary else []  # read once, pooled two ways
+        results[s.name] = Result(s, summary, _read(out / s.name / "evaluation.json"),
+                                 pool_trials(rows, summary),
+                                 pool_trials(rows, summary, enough=POOLED_EPISODES_99))
     return results
 
 
