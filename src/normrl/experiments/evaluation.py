@@ -61,13 +61,12 @@ def evaluate_trials(checkpoint: Path, env: str | None = None, institution: str |
     """``episodes`` per trial; the planner runs on ``plan`` episodes in all (spread over the
     trials), since it is an exact host-side search."""
     import jax
-    import jax.numpy as jnp
 
     from normrl.train.checkpoint import read_header
     from normrl.train.config import TrainConfig
-    from normrl.train.evaluate import (check_layout, config_for, load_trial_params,
-                                       planner_optimum, run_episodes)
-    from normrl.train.networks import actor_critic
+    from normrl.train.evaluate import (MemoryPolicy, check_layout, choose, config_for,
+                                       load_trial_params, planner_optimum, run_episodes)
+    from normrl.train.networks import initial_memory, policy_step
     from normrl.train.run import make_env
 
     header = read_header(checkpoint)
@@ -79,11 +78,14 @@ def evaluate_trials(checkpoint: Path, env: str | None = None, institution: str |
     environment, env_params = make_env(config)
     check_layout(environment, header, checkpoint)
 
-    def act(obs, key, t):
+    def step(obs, key, t, memory):
         # obs [trials * episodes, size] -> each trial's network on its own block of episodes
-        logits, _ = jax.vmap(actor_critic)(params, obs.reshape(trials, episodes, -1))
-        logits = logits.reshape(trials * episodes, -1)
-        return jnp.argmax(logits, -1) if greedy else jax.random.categorical(key, logits)
+        logits, _, memory = jax.vmap(policy_step)(params, obs.reshape(trials, episodes, -1),
+                                                  memory.reshape(trials, episodes, -1))
+        return (choose(logits.reshape(trials * episodes, -1), key, greedy),
+                memory.reshape(trials * episodes, -1))
+
+    act = MemoryPolicy(lambda count: initial_memory(params, count), step)
 
     length, adheres, ns, initial = run_episodes(environment, env_params, act, trials * episodes,
                                                 seed, max_steps=config.max_steps)

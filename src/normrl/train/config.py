@@ -68,6 +68,8 @@ class TrainConfig:
     """Gradient clipping by global norm."""
     hidden: tuple[int, ...] = (256, 256, 256)
     """Hidden layer sizes of actor and critic."""
+    recurrent: int = 0
+    """GRU units after the hidden layers, a policy with memory (0: feed-forward, the paper's)."""
     precision: Literal["auto", "float32", "bfloat16"] = "auto"
     """Training matmuls: bf16 operands (f32 weights and sums) or float32; auto: bf16 where native."""
     max_steps: int = 2000
@@ -118,6 +120,15 @@ class TrainConfig:
                               f"{self.step_penalty}")
         if not self.hidden:
             raise NormrlError("--hidden needs at least one layer size")
+        if self.recurrent < 0:
+            raise NormrlError(f"--recurrent must be 0 (feed-forward) or a number of GRU units, "
+                              f"got {self.recurrent}")
+        if self.recurrent and self.minibatch_size % self.num_steps:
+            # with the check above, minibatch-size / num-steps environments then divide num-envs
+            raise NormrlError(
+                f"a recurrent policy learns from whole environments' rollouts, so "
+                f"--minibatch-size ({self.minibatch_size}) must be a multiple of the time horizon "
+                f"--num-steps ({self.num_steps})")
         return self
 
     def resolved(self) -> TrainConfig:

@@ -19,7 +19,7 @@ import numpy as np
 
 from normrl.train.checkpoint import CheckpointError, load_checkpoint, read_header
 from normrl.train.config import TrainConfig
-from normrl.train.networks import actor_critic
+from normrl.train.networks import initial_memory, policy_step
 
 
 @dataclass(frozen=True)
@@ -90,12 +90,30 @@ def check_layout(env, header: dict, path: str | Path) -> None:
             "transfers, and only to an environment with the same abstract layout", str(path))
 
 
-def network_policy(params: dict, greedy: bool = True):
-    """``act(obs[E], key, t) -> action[E]`` of an actor-critic network."""
-    def act(obs, key, t):
-        logits, _ = actor_critic(params, obs)
-        return jnp.argmax(logits, -1) if greedy else jax.random.categorical(key, logits)
-    return act
+class MemoryPolicy(NamedTuple):
+    """A policy with memory, as :func:`watch_episodes` plays it. A plain function
+    ``act(obs[E], key, t) -> action[E]`` is a policy too (:func:`with_memory`)."""
+
+    initial: Callable  # episodes -> the memory every episode starts with
+    step: Callable  # (obs[E], key, t, memory) -> (action[E], memory)
+
+
+def with_memory(act) -> MemoryPolicy:
+    if isinstance(act, MemoryPolicy):
+        return act
+    return MemoryPolicy(lambda episodes: (), lambda obs, key, t, memory: (act(obs, key, t), ()))
+
+
+def choose(logits: jax.Array, key: jax.Array, greedy: bool) -> jax.Array:
+    return jnp.argmax(logits, -1) if greedy else jax.random.categorical(key, logits)
+
+
+def network_policy(params: dict, greedy: bool = True) -> MemoryPolicy:
+    """An actor-critic network's policy (recurrent or feed-forward): argmax or sampled."""
+    def step(obs, key, t, memory):
+        logits, _, memory = policy_step(params, obs, memory)
+        return choose(logits, key, greedy), memory
+    return MemoryPolicy(lambda episodes: initial_memory(params, episodes), step)
 
 
 def plan_policy(plans: np.ndarray):
@@ -140,17 +158,18 @@ def watch_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps
     ``ended`` those that ended at it."""
     if watch is None:
         watch = EpisodeWatch(lambda obs, state: (), lambda aux, *_: aux)
+    policy = with_memory(act)
 
-    def policy_step(carry, inputs):
-        obs, state, done, length, ns, adheres, aux = carry
+    def play_step(carry, inputs):
+        obs, state, done, length, ns, adheres, aux, memory = carry
         key, t = inputs
         action_key, step_key = jax.random.split(key)
-        action = act(obs, action_key, t)
+        action, memory = policy.step(obs, action_key, t, memory)
         new_obs, new_state, _, terminated, truncated, info = jax.vmap(
             env.step, in_axes=(0, 0, 0, None))(jax.random.split(step_key, episodes), state,
                                                action, env_params)
         aux = watch.update(aux, t, ~done, new_obs, new_state, terminated | truncated)
-        keep = lambda new, old: jnp.where(  # noqa: E731 - finished episodes stay frozen
+        keep = lambda new, old: jnp.where(
             done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
         state = jax.tree.map(keep, new_state, state)
         obs = keep(new_obs, obs)
@@ -158,7 +177,7 @@ def watch_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps
         ns = keep(info["ns"], ns)
         adheres = jnp.where(done, adheres, info["adheres"])
         done = done | terminated | truncated
-        return (obs, state, done, length, ns, adheres, aux), None
+        return (obs, state, done, length, ns, adheres, aux, memory), None
 
     @jax.jit
     def play():
@@ -166,9 +185,9 @@ def watch_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps
         obs, initial = jax.vmap(env.reset, in_axes=(0, None))(reset_keys, env_params)
         carry = (obs, initial, jnp.zeros(episodes, bool), jnp.zeros(episodes, jnp.int32),
                  jnp.zeros((episodes, env.monitor.num_norms), jnp.int8),
-                 jnp.zeros(episodes, bool), watch.start(obs, initial))
+                 jnp.zeros(episodes, bool), watch.start(obs, initial), policy.initial(episodes))
         inputs = (jax.random.split(run_key, max_steps), jnp.arange(max_steps))
-        (_, _, _, length, ns, adheres, aux), _ = jax.lax.scan(policy_step, carry, inputs)
+        (_, _, _, length, ns, adheres, aux, _), _ = jax.lax.scan(play_step, carry, inputs)
         return length, adheres, ns, initial, aux
 
     return play()
@@ -176,10 +195,10 @@ def watch_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps
 
 def evaluate(env, env_params, act, episodes: int = 100, seed: int = 0, greedy: bool = True,
              optimum=None, max_steps: int = 2000) -> Evaluation:
-    """``act``: a policy function (:func:`network_policy`, :func:`plan_policy`) or network
-    parameters (then ``greedy`` picks argmax or sampling); ``optimum(initial_states) ->
-    float[episodes]`` gives each episode's shortest adherent length (NaN where not planned)."""
-    if not callable(act):
+    """``act``: a policy (:func:`network_policy`, :func:`plan_policy`, any ``act(obs, key, t)``)
+    or network parameters (then ``greedy`` picks argmax or sampling); ``optimum(initial_states)
+    -> float[episodes]`` gives each episode's shortest adherent length (NaN where not planned)."""
+    if isinstance(act, dict):
         act = network_policy(act, greedy)
     length, adheres, ns, initial = run_episodes(env, env_params, act, episodes, seed, max_steps)
     length, adheres, ns = np.asarray(length), np.asarray(adheres), np.asarray(ns)

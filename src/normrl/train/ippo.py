@@ -28,6 +28,7 @@ import numpy as np
 
 from normrl._io import write_json_atomic
 from normrl.envs.base import batch_step_autoreset
+from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
 from normrl.train.devices import seed_mesh, shard_over_seeds
 from normrl.train.networks import apply_mlp, init_actor_critic
@@ -67,6 +68,9 @@ class IPPO:
 
     def __init__(self, config: TrainConfig, env, env_params, reset_ratio: int = 1,
                  shared: bool = False):
+        if config.recurrent:
+            raise NormrlError("--recurrent is for single-agent training; the multi-agent "
+                              "trainer (Exp 5) has feed-forward policies only")
         self.config, self.env, self.env_params = config, env, env_params
         self.num_agents = int(env.num_agents)
         self.reset_ratio, self.shared = reset_ratio, shared

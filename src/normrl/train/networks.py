@@ -123,3 +123,81 @@ def flops_per_forward(obs_size: int, num_actions: int, hidden: Sequence[int]) ->
         sizes = [obs_size, *hidden, out]
         total += sum(2 * a * b for a, b in zip(sizes[:-1], sizes[1:]))
     return total
+
+
+# ---- recurrent actor-critic ------------------------------------------------------------------
+# A shared torso (the hidden layers, tanh), one GRU cell, and linear actor and critic heads.
+# The policy's memory is the GRU state; a feed-forward network has a memory of width 0, so
+# callers carry it the same way for both (:func:`initial_memory`, :func:`policy_step`).
+
+def init_recurrent_actor_critic(key: jax.Array, obs_size: int, num_actions: int,
+                                hidden: Sequence[int], units: int) -> dict:
+    torso_key, gru_key, actor_key, critic_key = jax.random.split(key, 4)
+    sizes = [obs_size, *hidden]
+    x_key, h_key = jax.random.split(gru_key)
+    return {"torso": init_mlp(torso_key, sizes, float(np.sqrt(2.0))),
+            "gru": {"wx": _scaled_normal(x_key, (sizes[-1], 3 * units), 1.0),
+                    "wh": _scaled_normal(h_key, (units, 3 * units), 1.0),
+                    "bx": jnp.zeros((3 * units,), jnp.float32),
+                    "bh": jnp.zeros((3 * units,), jnp.float32)},
+            "actor": init_mlp(actor_key, [units, num_actions], 0.01),
+            "critic": init_mlp(critic_key, [units, 1], 1.0)}
+
+
+def is_recurrent(params: dict) -> bool:
+    return "gru" in params
+
+
+def memory_size(params: dict) -> int:
+    """Width of the policy's memory: the GRU units, or 0 for a feed-forward network."""
+    return int(params["gru"]["wh"].shape[-2]) if is_recurrent(params) else 0
+
+
+def initial_memory(params: dict, batch: int) -> jax.Array:
+    """The memory an episode starts with: zeros ``[batch, memory_size]``."""
+    return jnp.zeros((batch, memory_size(params)), jnp.float32)
+
+
+def _gru_cell(gru: dict, x_gates: jax.Array, h: jax.Array, precision: Precision) -> jax.Array:
+    # x_gates: the input's share of the three gates (x @ wx + bx), computed outside the scan
+    h_gates = _matmul(h, gru["wh"], precision) + gru["bh"]
+    xr, xz, xn = jnp.split(x_gates, 3, axis=-1)
+    hr, hz, hn = jnp.split(h_gates, 3, axis=-1)
+    reset, update = jax.nn.sigmoid(xr + hr), jax.nn.sigmoid(xz + hz)
+    candidate = jnp.tanh(xn + reset * hn)
+    return (1.0 - update) * candidate + update * h
+
+
+def _input_gates(params: dict, obs: jax.Array, precision: Precision) -> jax.Array:
+    x = jnp.tanh(apply_mlp(params["torso"], obs, precision))
+    return _matmul(x, params["gru"]["wx"], precision) + params["gru"]["bx"]
+
+
+def _heads(params: dict, h: jax.Array, precision: Precision):
+    return (apply_mlp(params["actor"], h, precision),
+            apply_mlp(params["critic"], h, precision)[..., 0])
+
+
+def policy_step(params: dict, obs: jax.Array, memory: jax.Array,
+                precision: Precision = "float32"):
+    """``(logits [B, A], value [B], memory [B, M])`` for one step of a batch of episodes,
+    recurrent or feed-forward (whose memory passes through unchanged)."""
+    if not is_recurrent(params):
+        return (*actor_critic(params, obs, precision), memory)
+    h = _gru_cell(params["gru"], _input_gates(params, obs, precision), memory, precision)
+    return (*_heads(params, h, precision), h)
+
+
+def recurrent_sequence(params: dict, obs: jax.Array, first: jax.Array, memory: jax.Array,
+                       precision: Precision = "float32"):
+    """Replay ``obs [T, B, ...]`` from ``memory [B, M]``, zeroing the memory where ``first``
+    ``[T, B]`` marks an episode's first step: ``(logits [T, B, A], value [T, B])``."""
+    x_gates = _input_gates(params, obs, precision)  # every step at once; only h is sequential
+
+    def step(h, inputs):
+        gates, starts = inputs
+        h = _gru_cell(params["gru"], gates, jnp.where(starts[:, None], 0.0, h), precision)
+        return h, h
+
+    _, hs = lax.scan(step, memory, (x_gates, first))
+    return _heads(params, hs, precision)

@@ -35,6 +35,10 @@ class Runner(NamedTuple):
     update: jax.Array  # int32: updates done
     episode_return: jax.Array  # float32[E]: running return of each env's current episode
     episode_length: jax.Array  # int32[E]
+    # a recurrent policy's state (:mod:`normrl.train.ppo_recurrent`); empty pytrees otherwise,
+    # so a feed-forward run's checkpoints hold the same arrays as before these fields
+    memory: Any = ()  # float32[E, M]: the memory the next step starts from
+    first: Any = ()  # bool[E]: the current observation starts an episode
 
 
 class Transition(NamedTuple):
@@ -44,6 +48,7 @@ class Transition(NamedTuple):
     value: jax.Array
     reward: jax.Array
     done: jax.Array
+    first: Any = ()  # recurrent runs: the step starts an episode (its memory is zeroed)
 
 
 def _scalar_reward(reward: jax.Array) -> jax.Array:
@@ -79,10 +84,7 @@ class PPO:
         from normrl.envs.base import batch_step_autoreset
 
         c, env = self.config, self.env
-        num_norms = self._num_norms()
-        zero_stats = {"episodes": jnp.float32(0), "return": jnp.float32(0),
-                      "length": jnp.float32(0), "adherence": jnp.float32(0),
-                      "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms)}
+        zero_stats = self._zero_stats()
 
         def one_step(carry, _):
             runner, stats = carry
@@ -111,17 +113,20 @@ class PPO:
         batch, last_value = batch._replace(value=values[:-1]), values[-1]
         advantages, targets = gae(batch, last_value, c.gamma, c.gae_lambda)
         runner, losses = self._learn(runner, batch, advantages, targets)
-        count = jnp.maximum(stats["episodes"], 1.0)
-        metrics = {
-            "episodes": stats["episodes"],
-            "episode_return": stats["return"] / count,
-            "episode_length": stats["length"] / count,
-            "adherence_rate": stats["adherence"] / count,
-            "norm_fulfilled": stats["fulfilled"] / count,
-            "norm_violated": stats["violated"] / count,
-            **losses,
-        }
+        metrics = update_metrics(stats, losses)
         return runner._replace(update=runner.update + 1), metrics
+
+    def _zero_stats(self) -> dict:
+        num_norms = self._num_norms()
+        return {"episodes": jnp.float32(0), "return": jnp.float32(0),
+                "length": jnp.float32(0), "adherence": jnp.float32(0),
+                "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms)}
+
+    def _entropy_coef(self, runner: Runner):
+        c = self.config
+        if c.anneal_entropy:
+            return c.entropy * (1.0 - runner.update.astype(jnp.float32) / c.num_updates)
+        return c.entropy
 
     def _num_norms(self) -> int:
         num_norms = getattr(self.env, "num_norms", None)
@@ -129,28 +134,14 @@ class PPO:
 
     def _learn(self, runner: Runner, batch: Transition, advantages, targets):
         c = self.config
-        entropy_coef = (c.entropy * (1.0 - runner.update.astype(jnp.float32) / c.num_updates)
-                        if c.anneal_entropy else c.entropy)
+        entropy_coef = self._entropy_coef(runner)
         flat = jax.tree.map(lambda x: x.reshape((c.batch_size,) + x.shape[2:]),
                             (batch, advantages, targets))
 
         def loss_fn(params, minibatch):
             (tr, adv, target) = minibatch
             logits, value = actor_critic(params, tr.obs, c.precision)
-            log_probs = jax.nn.log_softmax(logits)
-            log_prob = jnp.take_along_axis(log_probs, tr.action[:, None], 1)[:, 0]
-            ratio = jnp.exp(log_prob - tr.log_prob)
-            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-            policy_loss = -jnp.minimum(ratio * adv,
-                                       jnp.clip(ratio, 1 - c.clip, 1 + c.clip) * adv).mean()
-            value_clipped = tr.value + jnp.clip(value - tr.value, -c.clip, c.clip)
-            value_loss = 0.5 * jnp.maximum((value - target) ** 2,
-                                           (value_clipped - target) ** 2).mean()
-            entropy = -(jnp.exp(log_probs) * log_probs).sum(-1).mean()
-            total = policy_loss + c.value_coef * value_loss - entropy_coef * entropy
-            approx_kl = ((ratio - 1) - jnp.log(ratio)).mean()
-            return total, {"policy_loss": policy_loss, "value_loss": value_loss,
-                           "entropy": entropy, "approx_kl": approx_kl}
+            return ppo_loss(c, entropy_coef, logits, value, tr, adv, target)
 
         def minibatch_step(carry, minibatch):
             params, opt_state = carry
@@ -177,6 +168,36 @@ class PPO:
 
     def train(self, key: jax.Array):
         return self.train_chunk(self.init(key), self.config.num_updates)
+
+
+def ppo_loss(c: TrainConfig, entropy_coef, logits, value, tr: Transition, adv, target):
+    """The clipped PPO objective of a minibatch (any leading shape), and its diagnostics."""
+    log_probs = jax.nn.log_softmax(logits)
+    log_prob = jnp.take_along_axis(log_probs, tr.action[..., None], -1)[..., 0]
+    ratio = jnp.exp(log_prob - tr.log_prob)
+    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    policy_loss = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - c.clip, 1 + c.clip) * adv).mean()
+    value_clipped = tr.value + jnp.clip(value - tr.value, -c.clip, c.clip)
+    value_loss = 0.5 * jnp.maximum((value - target) ** 2, (value_clipped - target) ** 2).mean()
+    entropy = -(jnp.exp(log_probs) * log_probs).sum(-1).mean()
+    total = policy_loss + c.value_coef * value_loss - entropy_coef * entropy
+    approx_kl = ((ratio - 1) - jnp.log(ratio)).mean()
+    return total, {"policy_loss": policy_loss, "value_loss": value_loss,
+                   "entropy": entropy, "approx_kl": approx_kl}
+
+
+def update_metrics(stats: dict, losses: dict) -> dict:
+    """An update's metrics: the means of the episodes that ended in it, and the losses."""
+    count = jnp.maximum(stats["episodes"], 1.0)
+    return {
+        "episodes": stats["episodes"],
+        "episode_return": stats["return"] / count,
+        "episode_length": stats["length"] / count,
+        "adherence_rate": stats["adherence"] / count,
+        "norm_fulfilled": stats["fulfilled"] / count,
+        "norm_violated": stats["violated"] / count,
+        **losses,
+    }
 
 
 def add_ended_episodes(stats: dict, done, episode_return, episode_length, info) -> dict:

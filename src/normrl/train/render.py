@@ -7,13 +7,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from normrl.train.networks import actor_critic
+from normrl.train.networks import initial_memory, policy_step
 
 
 def greedy_policy(policy_params: dict):
-    """``obs -> action``: the network's most likely action."""
-    act = jax.jit(lambda obs: jnp.argmax(actor_critic(policy_params, obs)[0]))
-    return lambda obs: int(act(np.asarray(obs)))
+    """``obs -> action`` for one episode: the network's most likely action (a recurrent
+    network keeps its memory between the calls, so make one per episode)."""
+    step = jax.jit(lambda obs, memory: policy_step(policy_params, obs[None], memory))
+    memory = initial_memory(policy_params, 1)
+
+    def act(obs) -> int:
+        nonlocal memory
+        logits, _, memory = step(np.asarray(obs), memory)
+        return int(jnp.argmax(logits[0]))
+    return act
 
 
 def record_policy_gif(env, env_params, policy_params, path, *, seed: int = 0,

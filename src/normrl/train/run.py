@@ -57,9 +57,10 @@ def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, 
 @lru_cache(maxsize=32)
 def _trainer(config: TrainConfig):
     from normrl.train.ppo import PPO
+    from normrl.train.ppo_recurrent import RecurrentPPO
 
     env, env_params = make_env(config)
-    return PPO(config, env, env_params)
+    return (RecurrentPPO if config.recurrent else PPO)(config, env, env_params)
 
 
 def trainer_for(config: TrainConfig):
@@ -125,6 +126,11 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
 
         source_params, source_header = load_trial_params(config.init_from, config.seeds)
         check_layout(env, source_header, config.init_from)
+        source_recurrent = int(source_header["config"].get("recurrent", 0))
+        if source_recurrent != config.recurrent:
+            raise NormrlError(f"{config.init_from}: its policy has --recurrent "
+                              f"{source_recurrent}, this run --recurrent {config.recurrent}; "
+                              "fine-tuning keeps the network, so pass the same")
         runners = runners._replace(params=source_params,
                                    opt_state=jax.vmap(trainer.optimizer.init)(source_params))
     done_updates, previous_wall = 0, 0.0
