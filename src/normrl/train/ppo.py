@@ -70,20 +70,22 @@ class PPO:
     # ---- setup -------------------------------------------------------------------------
     def init(self, key: jax.Array) -> Runner:
         c = self.config
+        return self._new_runner(key, lambda k: init_actor_critic(
+            k, self.env.observation_size, self.env.num_actions, c.hidden))
+
+    def _new_runner(self, key: jax.Array, init_params, **policy_state) -> Runner:
+        c = self.config
         key, net_key, env_key = jax.random.split(key, 3)
-        params = init_actor_critic(net_key, self.env.observation_size, self.env.num_actions,
-                                   c.hidden)
+        params = init_params(net_key)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(
             jax.random.split(env_key, c.num_envs), self.env_params)
         return Runner(params, self.optimizer.init(params), env_state, obs, key,
                       jnp.int32(0), jnp.zeros(c.num_envs, jnp.float32),
-                      jnp.zeros(c.num_envs, jnp.int32))
+                      jnp.zeros(c.num_envs, jnp.int32), **policy_state)
 
     # ---- one update ----------------------------------------------------------------------
     def update(self, runner: Runner, _=None):
-        from normrl.envs.base import batch_step_autoreset
-
-        c, env = self.config, self.env
+        c = self.config
         zero_stats = self._zero_stats()
 
         def one_step(carry, _):
@@ -92,20 +94,11 @@ class PPO:
             logits = apply_mlp(runner.params["actor"], runner.obs, c.precision)
             action = jax.random.categorical(action_key, logits)
             log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[:, None], 1)[:, 0]
-            obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
-                env, step_key, runner.env_state, action, self.env_params, c.reset_ratio)
-            reward = _scalar_reward(reward).astype(jnp.float32)
-            done = terminated | truncated
+            after, stats, reward, done = self._env_step(runner, stats, step_key, action)
             # no value yet: it comes after the scan, in one batched critic pass over every
             # observation (None is an empty pytree, so the scan stacks nothing for it)
             transition = Transition(runner.obs, action, log_prob, None, reward, done)
-            ep_return = runner.episode_return + reward
-            ep_length = runner.episode_length + 1
-            stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
-            runner = runner._replace(env_state=env_state, obs=obs, key=key,
-                                     episode_return=jnp.where(done, 0.0, ep_return),
-                                     episode_length=jnp.where(done, 0, ep_length))
-            return (runner, stats), transition
+            return (after._replace(key=key), stats), transition
 
         (runner, stats), batch = jax.lax.scan(one_step, (runner, zero_stats), None, c.num_steps)
         values = apply_mlp(runner.params["critic"], jnp.concatenate([batch.obs, runner.obs[None]]),
@@ -115,6 +108,23 @@ class PPO:
         runner, losses = self._learn(runner, batch, advantages, targets)
         metrics = update_metrics(stats, losses)
         return runner._replace(update=runner.update + 1), metrics
+
+    def _env_step(self, runner: Runner, stats: dict, key: jax.Array, action: jax.Array):
+        """Step every environment (auto-reset) and count the episodes that ended:
+        ``(runner, stats, reward[E], done[E])``."""
+        from normrl.envs.base import batch_step_autoreset
+
+        obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
+            self.env, key, runner.env_state, action, self.env_params, self.config.reset_ratio)
+        reward = _scalar_reward(reward).astype(jnp.float32)
+        done = terminated | truncated
+        ep_return = runner.episode_return + reward
+        ep_length = runner.episode_length + 1
+        stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
+        runner = runner._replace(env_state=env_state, obs=obs,
+                                 episode_return=jnp.where(done, 0.0, ep_return),
+                                 episode_length=jnp.where(done, 0, ep_length))
+        return runner, stats, reward, done
 
     def _zero_stats(self) -> dict:
         num_norms = self._num_norms()
@@ -143,6 +153,14 @@ class PPO:
             logits, value = actor_critic(params, tr.obs, c.precision)
             return ppo_loss(c, entropy_coef, logits, value, tr, adv, target)
 
+        return self._run_epochs(runner, flat, loss_fn)
+
+    def _run_epochs(self, runner: Runner, data, loss_fn):
+        """``epochs`` passes over ``data``, whose leading axis (samples, or whole
+        environments' rollouts) is shuffled and cut into ``num_minibatches`` minibatches."""
+        c = self.config
+        count = jax.tree.leaves(data)[0].shape[0]
+
         def minibatch_step(carry, minibatch):
             params, opt_state = carry
             grads, info = jax.grad(loss_fn, has_aux=True)(params, minibatch)
@@ -150,10 +168,10 @@ class PPO:
             return (optax.apply_updates(params, updates), opt_state), info
 
         def epoch(carry, key):
-            order = shuffled_indices(key, c.batch_size)
+            order = shuffled_indices(key, count)
             shuffled = jax.tree.map(
-                lambda x: x[order].reshape((c.num_minibatches, c.minibatch_size) + x.shape[1:]),
-                flat)
+                lambda x: x[order].reshape((c.num_minibatches, count // c.num_minibatches)
+                                           + x.shape[1:]), data)
             return jax.lax.scan(minibatch_step, carry, shuffled)
 
         key, epoch_key = jax.random.split(runner.key)

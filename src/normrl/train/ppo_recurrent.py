@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import optax
 
 from normrl.train.networks import (
     init_recurrent_actor_critic,
@@ -22,33 +21,23 @@ from normrl.train.ppo import (
     PPO,
     Runner,
     Transition,
-    _scalar_reward,
-    add_ended_episodes,
     gae,
     ppo_loss,
     update_metrics,
 )
-from normrl.train.shuffle import shuffled_indices
 
 
 class RecurrentPPO(PPO):
     def init(self, key: jax.Array) -> Runner:
         c = self.config
-        key, net_key, env_key = jax.random.split(key, 3)
-        params = init_recurrent_actor_critic(net_key, self.env.observation_size,
-                                             self.env.num_actions, c.hidden, c.recurrent)
-        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(
-            jax.random.split(env_key, c.num_envs), self.env_params)
-        return Runner(params, self.optimizer.init(params), env_state, obs, key,
-                      jnp.int32(0), jnp.zeros(c.num_envs, jnp.float32),
-                      jnp.zeros(c.num_envs, jnp.int32),
-                      memory=jnp.zeros((c.num_envs, c.recurrent), jnp.float32),
-                      first=jnp.ones(c.num_envs, bool))
+        return self._new_runner(
+            key, lambda k: init_recurrent_actor_critic(
+                k, self.env.observation_size, self.env.num_actions, c.hidden, c.recurrent),
+            memory=jnp.zeros((c.num_envs, c.recurrent), jnp.float32),
+            first=jnp.ones(c.num_envs, bool))
 
     def update(self, runner: Runner, _=None):
-        from normrl.envs.base import batch_step_autoreset
-
-        c, env = self.config, self.env
+        c = self.config
 
         def one_step(carry, _):
             runner, stats = carry
@@ -57,20 +46,10 @@ class RecurrentPPO(PPO):
             logits, value, memory = policy_step(runner.params, runner.obs, memory, c.precision)
             action = jax.random.categorical(action_key, logits)
             log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[:, None], 1)[:, 0]
-            obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
-                env, step_key, runner.env_state, action, self.env_params, c.reset_ratio)
-            reward = _scalar_reward(reward).astype(jnp.float32)
-            done = terminated | truncated
+            after, stats, reward, done = self._env_step(runner, stats, step_key, action)
             transition = Transition(runner.obs, action, log_prob, value, reward, done,
                                     runner.first)
-            ep_return = runner.episode_return + reward
-            ep_length = runner.episode_length + 1
-            stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
-            runner = runner._replace(env_state=env_state, obs=obs, key=key, memory=memory,
-                                     first=done,
-                                     episode_return=jnp.where(done, 0.0, ep_return),
-                                     episode_length=jnp.where(done, 0, ep_length))
-            return (runner, stats), transition
+            return (after._replace(key=key, memory=memory, first=done), stats), transition
 
         start_memory = runner.memory
         (runner, stats), batch = jax.lax.scan(one_step, (runner, self._zero_stats()), None,
@@ -85,7 +64,6 @@ class RecurrentPPO(PPO):
                          start_memory):
         c = self.config
         entropy_coef = self._entropy_coef(runner)
-        envs_per_minibatch = c.minibatch_size // c.num_steps
         # environments first: [E, T, ...], so that a minibatch is a block of environments
         by_env = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), (batch, advantages, targets))
 
@@ -95,22 +73,4 @@ class RecurrentPPO(PPO):
             logits, value = recurrent_sequence(params, tr.obs, tr.first, memory, c.precision)
             return ppo_loss(c, entropy_coef, logits, value, tr, adv, target)
 
-        def minibatch_step(carry, minibatch):
-            params, opt_state = carry
-            grads, info = jax.grad(loss_fn, has_aux=True)(params, minibatch)
-            updates, opt_state = self.optimizer.update(grads, opt_state, params)
-            return (optax.apply_updates(params, updates), opt_state), info
-
-        def epoch(carry, key):
-            order = shuffled_indices(key, c.num_envs)
-            shuffled = jax.tree.map(
-                lambda x: x[order].reshape((c.num_minibatches, envs_per_minibatch)
-                                           + x.shape[1:]),
-                (by_env, start_memory))
-            return jax.lax.scan(minibatch_step, carry, shuffled)
-
-        key, epoch_key = jax.random.split(runner.key)
-        (params, opt_state), info = jax.lax.scan(
-            epoch, (runner.params, runner.opt_state), jax.random.split(epoch_key, c.epochs))
-        losses = jax.tree.map(jnp.mean, info)
-        return runner._replace(params=params, opt_state=opt_state, key=key), losses
+        return self._run_epochs(runner, (by_env, start_memory), loss_fn)
