@@ -169,7 +169,7 @@ def watch_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps
             env.step, in_axes=(0, 0, 0, None))(jax.random.split(step_key, episodes), state,
                                                action, env_params)
         aux = watch.update(aux, t, ~done, new_obs, new_state, terminated | truncated)
-        keep = lambda new, old: jnp.where(
+        keep = lambda new, old: jnp.where(  # noqa: E731 - finished episodes stay frozen
             done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
         state = jax.tree.map(keep, new_state, state)
         obs = keep(new_obs, obs)
