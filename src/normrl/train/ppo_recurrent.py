@@ -1,6 +1,6 @@
 """PPO with a recurrent (GRU) policy: ``--recurrent UNITS``.
 
-The rollout carries each environment's GRU state and zeroes it where an episode starts. The
+The rollout carries each environment's GRU state and zeroes it when an episode ends. The
 update replays each environment's rollout from the state it started with, so minibatches
 are whole environments (``minibatch_size / num_steps`` of them), not shuffled steps, and
 the gradient flows back through the rollout's ``num_steps`` steps (truncated BPTT). The
@@ -42,20 +42,21 @@ class RecurrentPPO(PPO):
         def one_step(carry, _):
             runner, stats = carry
             key, action_key, step_key = jax.random.split(runner.key, 3)
-            memory = jnp.where(runner.first[:, None], 0.0, runner.memory)
-            logits, value, memory = policy_step(runner.params, runner.obs, memory, c.precision)
+            logits, value, memory = policy_step(runner.params, runner.obs, runner.memory,
+                                                c.precision)
             action = jax.random.categorical(action_key, logits)
             log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[:, None], 1)[:, 0]
             after, stats, reward, done = self._env_step(runner, stats, step_key, action)
             transition = Transition(runner.obs, action, log_prob, value, reward, done,
                                     runner.first)
+            # the next episode of an env that ended starts from an empty memory
+            memory = jnp.where(done[:, None], 0.0, memory)
             return (after._replace(key=key, memory=memory, first=done), stats), transition
 
         start_memory = runner.memory
         (runner, stats), batch = jax.lax.scan(one_step, (runner, self._zero_stats()), None,
                                               c.num_steps)
-        last_memory = jnp.where(runner.first[:, None], 0.0, runner.memory)
-        _, last_value, _ = policy_step(runner.params, runner.obs, last_memory, c.precision)
+        _, last_value, _ = policy_step(runner.params, runner.obs, runner.memory, c.precision)
         advantages, targets = gae(batch, last_value, c.gamma, c.gae_lambda)
         runner, losses = self._learn_sequences(runner, batch, advantages, targets, start_memory)
         return runner._replace(update=runner.update + 1), update_metrics(stats, losses)
