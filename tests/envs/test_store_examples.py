@@ -5,6 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from conftest import _load_example
 
 from normrl.train.config import TrainConfig
@@ -59,3 +60,71 @@ def test_paying_distance_of_the_planner_is_one_transfer_from_next_to_the_registe
         env, params, lambda obs, key, t: jnp.full(obs.shape[0], wait), episodes, seed=0)
     np.testing.assert_array_equal(distance, -1)
     np.testing.assert_array_equal(transfers, 0)
+
+
+def _brute_force_route(moves, discovers, costs, start, weights, length):
+    """The best route by trying every route of up to ``length`` moves."""
+    best = np.inf
+    routes = [(start, ~discovers[start], float((weights * costs[start])[discovers[start]].sum()))]
+    for _ in range(length):
+        longer = []
+        for pose, hidden, spent in routes:
+            for nxt in moves[pose]:
+                found = hidden & discovers[nxt]
+                cost = spent + weights[hidden].sum() + (weights * costs[nxt])[found].sum()
+                still = hidden & ~discovers[nxt]
+                if still.any():
+                    longer.append((nxt, still, cost))
+                else:
+                    best = min(best, cost)
+        routes = longer
+    return best
+
+
+def test_the_best_route_is_the_best_of_every_route_on_a_small_graph():
+    example = _load_example("search_bound")
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        poses, cells = 6, 4
+        moves = [[(p + 1) % poses, (p - 1) % poses] + ([(p + 3) % poses] if p % 2 else [])
+                 for p in range(poses)]
+        discovers = rng.random((poses, cells)) < 0.3
+        discovers[rng.integers(0, poses, cells), np.arange(cells)] = True
+        dist = example.pose_distances(moves)
+        # costs that change by at most one per move, as the store's informed costs do
+        costs = (dist[:, :, None] + rng.integers(1, 6, (1, poses, cells))).min(axis=1)
+        weights = rng.uniform(0.5, 2.0, cells)
+        start = int(rng.integers(poses))
+        value, exact = example.best_route(moves, discovers, costs, start, weights)
+        assert exact
+        assert value == pytest.approx(_brute_force_route(moves, discovers, costs, start,
+                                                         weights, length=10))
+
+
+def test_the_bound_is_below_the_greedy_searcher_and_its_costs_are_the_planners():
+    search, bound = _load_example("map_aware_search"), _load_example("search_bound")
+    env, params = make_env(TrainConfig(env="Store-v0", institution="store", view="abstract"))
+    graph = search.PoseGraph(env)
+    costs = bound.informed_costs(env, graph, bound.pose_distances(graph.moves))
+    states = initial_states(env, params, 8, seed=5)
+    goods_art = env.institution.arts.index("Goods")
+    goods = int(np.argmax(np.asarray(states.masks.target[0, goods_art])))
+    shelf_of = {tuple(c): i for i, c in enumerate(graph.shelves.tolist())}
+    for e in range(8):
+        state = jax.tree.map(lambda x, e=e: x[e], states)
+        start = graph.pose(np.asarray(state.pos), np.asarray(state.heading))
+        shelf = shelf_of[tuple(np.asarray(state.item_cell)[goods].tolist())]
+        assert costs[start, shelf] == len(env.plan(params, state))
+    start = 237  # a start pose whose rays-only search is quick
+    weights = 1.0 / costs[start]
+    greedy = 0.0
+    for shelf in range(len(graph.shelves)):
+        steps, pose = search.search(graph, start, shelf)
+        greedy += weights[shelf] * (steps + costs[pose, shelf])
+    rays, exact = bound.best_route(graph.moves, bound.discovery(graph, None), costs, start,
+                                   weights)
+    told_more, exact_more = bound.best_route(graph.moves, bound.discovery(graph, 2), costs,
+                                             start, weights)
+    assert exact and exact_more
+    informed = float(len(graph.shelves))  # every cell at its own optimum: ratio 1
+    assert informed < told_more <= rays <= greedy
