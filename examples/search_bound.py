@@ -93,6 +93,8 @@ def best_route(moves, discovers: np.ndarray, costs: np.ndarray, start: int,
     exact). The Goods' cell s is uniform, so this over the number of cells is the best
     expected cost. Past ``budget`` expansions the smallest f on the open list is returned, a
     lower bound (the heuristic is consistent), with ``exact`` False."""
+    if costs.shape[1] > 62:
+        raise ValueError(f"{costs.shape[1]} shelf cells: the bitmask of hidden cells holds 62")
     bits = np.int64(1) << np.arange(costs.shape[1], dtype=np.int64)  # hidden cells as a bitmask
     weighted = weights * costs  # [P, S]
     hidden = ~discovers[start]
