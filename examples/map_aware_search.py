@@ -42,7 +42,8 @@ class PoseGraph:
         self.cells = np.argwhere(base == FREE)
         self.index = {(int(y), int(x), h): i * 8 + h
                       for i, (y, x) in enumerate(self.cells) for h in range(8)}
-        pos = jnp.asarray(np.repeat(self.cells, 8, axis=0), jnp.int32)
+        self.pose_cells = np.repeat(self.cells, 8, axis=0)  # pose i is cell i // 8, heading i % 8
+        pos = jnp.asarray(self.pose_cells, jnp.int32)
         heading = jnp.tile(jnp.arange(8, dtype=jnp.int32), len(self.cells))
         hits, _ = jax.vmap(cast_rays, in_axes=(None, None, None, 0, 0))(
             env._rays, RAY_LENGTH, jnp.asarray(codes), pos, heading)

@@ -62,7 +62,7 @@ def informed_costs(env, graph: PoseGraph, dist: np.ndarray) -> np.ndarray:
     no norm settled, when the Goods stands on shelf cell s. Moves to a pose facing the
     Goods, pick; to a pose next to the register, pay; to a pose facing the door, exit. Equal
     to the planner's optimum (tested), and much faster for every pose at once."""
-    cells = np.repeat(graph.cells, 8, axis=0)
+    cells = graph.pose_cells
     front = cells + np.asarray(DIRECTIONS)[np.tile(np.arange(8), len(graph.cells))]
     register = np.asarray(env.layout.fixed["R"])
     door = np.asarray(env.layout.fixed["D"])
@@ -82,8 +82,7 @@ def discovery(graph: PoseGraph, radius: int | None) -> np.ndarray:
     ``radius``, every one within that Chebyshev distance of its cell."""
     if radius is None:
         return graph.sees.copy()
-    cells = np.repeat(graph.cells, 8, axis=0)
-    near = np.abs(cells[:, None, :] - graph.shelves[None]).max(axis=-1) <= radius
+    near = np.abs(graph.pose_cells[:, None, :] - graph.shelves[None]).max(axis=-1) <= radius
     return graph.sees | near
 
 
