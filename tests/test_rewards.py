@@ -1,4 +1,4 @@
-"""Norm reward families (semantics.md §5) on hand-made norm-state sequences."""
+"""Norm reward families (docs/semantics.md §5) on hand-made norm-state sequences."""
 
 from __future__ import annotations
 

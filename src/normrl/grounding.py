@@ -1,4 +1,4 @@
-"""Grounding: joining an institution to a domain (semantics.md §3).
+"""Grounding: joining an institution to a domain (docs/semantics.md §3).
 
 ```yaml
 grounding:
@@ -95,7 +95,7 @@ class Grounding:
 
 
 def check_admissible(institution: Institution, domain: Domain, grounding: Grounding) -> None:
-    """Raise :class:`GroundingError` unless the grounding is admissible (semantics.md §3)."""
+    """Raise :class:`GroundingError` unless the grounding is admissible (docs/semantics.md §3)."""
     abstract = {"roles": institution.roles, "acts": institution.acts, "arts": institution.arts}
     for part, kind, concrete_kind in PARTS:
         concrete = domain.names(concrete_kind)

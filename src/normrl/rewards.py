@@ -1,4 +1,4 @@
-"""Norm rewards ``F_norm`` (semantics.md §5) as pure JAX functions.
+"""Norm rewards ``F_norm`` (docs/semantics.md §5) as pure JAX functions.
 
 Every family maps the norm states before and after a step, plus a small carry, to a
 reward per agent and whether the episode should end:

@@ -1,4 +1,4 @@
-"""The edge cases of semantics.md §4, by name; every case runs on both evaluators."""
+"""The edge cases of docs/semantics.md §4, by name; every case runs on both evaluators."""
 
 from __future__ import annotations
 

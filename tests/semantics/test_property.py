@@ -1,4 +1,4 @@
-"""The monitor equals the reference after every prefix (semantics.md §4), for every
+"""The monitor equals the reference after every prefix (docs/semantics.md §4), for every
 registered qualifier, the user-defined one of the docs included."""
 
 from __future__ import annotations

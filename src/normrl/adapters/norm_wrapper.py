@@ -149,7 +149,7 @@ class NormCore:
         self.initial_ns = np.asarray(self.initial_state.ns)
         state = self.initial_state
         self.initial = (state.summaries, state.ns, state.final, self.initial_carry)
-        # semantics.md §5: every family ends at adherence, restart_after_violation also at v
+        # docs/semantics.md §5: every family ends at adherence, restart_after_violation also at v
         shaped = reward != NO_REWARD
         self.end_on_adherence = shaped if terminate_on_adherence is None else terminate_on_adherence
         self.end_on_violation = (reward == "restart_after_violation"

@@ -12,7 +12,7 @@ import numpy as np
 from normrl.bench import common
 from normrl.train.devices import even_mesh, mesh_size, shard_axis
 
-THROUGHPUT_TARGET = 20e6  # norm-updates per second (issue 2)
+THROUGHPUT_TARGET = 20e6  # norm-updates per second, the monitor's speed target
 MAX_COST_RATIO = 1.1
 REELAY_TARGET = 20.0  # our events/s over reelay's
 

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-PAPER_TARGET, FAST_TARGET = 40_000, 300_000  # env steps/s (issue 4)
+PAPER_TARGET, FAST_TARGET = 40_000, 300_000  # env steps/s, the presets' speed targets
 EXP5_SETTING = {"institution": "market", "view": "abstract", "reward": "transitions"}
 
 

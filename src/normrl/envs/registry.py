@@ -15,7 +15,7 @@ Parameters (all keyword, all optional):
   (5 norms, Experiment 4), a path to an institution YAML file, or an
   :class:`~normrl.institution.Institution`.
 * ``items``: 3 or 13 (``Store-v0`` only; ``Store3-v0`` is ``items=3``).
-* ``view``: ``"standard"`` (default) or ``"abstract"`` (semantics.md §6).
+* ``view``: ``"standard"`` (default) or ``"abstract"`` (docs/semantics.md §6).
 * ``reward``: a family of :mod:`normrl.rewards` (default ``"adherence"``).
 * ``grounding``: a :class:`~normrl.grounding.Grounding`, a ``{"roles":..., "acts":...,
   "arts":...}`` dict or a grounding YAML path (default: the paper's grounding of the domain).

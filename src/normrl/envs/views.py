@@ -9,7 +9,7 @@ state)::
 * ``standard``: tags are the domain's objects (every item type, the register, the door, ...)
   plus one "obstacle" tag (walls, shelves): T = O + 1; E = B (every behavior); near and has
   are per object (T' = O). Size ``R (O + 3) + 4 + B + 2 O``: it grows with the domain.
-* ``abstract`` (semantics.md §6): tags are the institution's arts, "other item" and
+* ``abstract`` (docs/semantics.md §6): tags are the institution's arts, "other item" and
   "obstacle": T = M + 2, where an object counts as each art the grounding maps to it, an
   ungrounded item as "other item" and any other ungrounded object as "obstacle"; E = K (which
   acts were executed); near and has per art plus "other item" (T' = M + 1). Size

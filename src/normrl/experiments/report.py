@@ -39,7 +39,7 @@ CRITERION = (
     "settings evaluate the source's policies unchanged in the new grounding or domain). A "
     "setting is a **Success** when at least half of its trials succeed, else **Failed**; k/n "
     "counts the successful trials. The paper's verdicts are read from its text and summary "
-    "table (semantics.md §7); 'agrees' compares the two. *Steps to 90%* and *final training "
+    "table (docs/semantics.md §7); 'agrees' compares the two. *Steps to 90%* and *final training "
     "adherence* use the training adherence rate pooled over the trailing logged rows that "
     "finish at least num_envs episodes, and only from num_envs x max_steps steps on: before "
     "that, the only finished episodes are those that ended early, which with the adherence "

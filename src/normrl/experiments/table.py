@@ -1,4 +1,4 @@
-"""The paper's experiments as data (semantics.md §7, issue 4): what each setting trains or
+"""The paper's experiments as data (docs/semantics.md §7): what each setting trains or
 evaluates, with what budget, and what the paper found.
 
 Two kinds of setting: a :class:`Training` runs PPO into ``OUT/<name>/`` (then its final
@@ -14,7 +14,7 @@ from typing import Literal, TypeAlias
 View = Literal["standard", "abstract"]
 Reward = Literal["adherence", "transitions", "stop_after_violation", "restart_after_violation"]
 
-PAPER_STEPS = 4_000_000  # "up to 4M steps" per trial (semantics.md §7)
+PAPER_STEPS = 4_000_000  # "up to 4M steps" per trial (docs/semantics.md §7)
 FINE_TUNE_STEPS = 200_000  # Exp 3 B2
 
 # The 13 item types of Store-v0. The 'beyond' setting grounds Goods to a subset in training

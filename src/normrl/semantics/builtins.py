@@ -1,4 +1,4 @@
-"""The built-in qualifiers (semantics.md §4), each as its literal reference rule beside
+"""The built-in qualifiers (docs/semantics.md §4), each as its literal reference rule beside
 its incremental monitor.
 
 Reference rules take a :class:`~normrl.semantics.reference.Prefix` and

@@ -1,6 +1,6 @@
 """The reference evaluator: each qualifier's F and V applied literally to a whole prefix.
 
-This module is the specification of norm states (semantics.md §4). It favours
+This module is the specification of norm states (docs/semantics.md §4). It favours
 clarity over speed: quantifiers are Python ``all``/``any`` over the grounded sets
 and over time, exactly as the definitions read. The incremental monitor
 (:mod:`.monitor`) must agree with it after every prefix; the property tests check that.

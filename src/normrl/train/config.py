@@ -75,7 +75,7 @@ class TrainConfig:
     max_steps: int = 2000
     """Episode time limit."""
     step_penalty: float = 1e-4
-    """Reward subtracted every step (semantics.md §5: 1e-4); larger favours shorter episodes."""
+    """Reward subtracted every step (docs/semantics.md §5: 1e-4); larger favours shorter episodes."""
     near_radius: int = 2
     """Chebyshev radius of the "near" state variable and observation (1: as small as "at")."""
     observe_at: bool = False
@@ -152,7 +152,7 @@ class TrainConfig:
 
 
 PRESETS: dict[str, dict[str, Any]] = {
-    # semantics.md §7: the paper's ML-Agents settings
+    # docs/semantics.md §7: the paper's ML-Agents settings
     "paper": dict(entropy=6e-3, gamma=0.99, gae_lambda=0.95, lr=3e-4, hidden=(256, 256, 256),
                   num_steps=1024, minibatch_size=1024, num_envs=16, epochs=3, clip=0.2),
     # tuned for a 2-core CPU: many small envs and a small network, see docs/training.md

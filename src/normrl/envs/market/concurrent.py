@@ -6,7 +6,7 @@ extra ones (e.g. Courtesy), each with its own grounding, monitor and norm states
     info["institutions"]["Courtesy"]["ns"]        # the extra one's, same step, same frame
 
 Rewards (docs/multi_agent.md, "Two institutions at once") are one :func:`normrl.rewards.norm_reward`
-over the norms of all institutions side by side, so they follow semantics.md §5 with "the
+over the norms of all institutions side by side, so they follow docs/semantics.md §5 with "the
 norms" read as the union:
 
 * each norm's shaping reward goes to the agents of *its* institution's roles in that norm,

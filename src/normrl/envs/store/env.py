@@ -24,7 +24,7 @@ Environment card
                 <= ``transfer_range`` (2), wider than ``at`` (1)
   open_door     the door is the cell in front (opens it; the episode goes on)
   ============  ===================================================================
-* State variables (semantics.md §2), read after the step: ``active[1, 8]``; ``used[1, 8, O]``
+* State variables (docs/semantics.md §2), read after the step: ``active[1, 8]``; ``used[1, 8, O]``
   (pick uses the picked item; transfer uses the register when Robby is at it); ``at[1, O]``
   (Chebyshev distance 1 to an object on the floor plan: next to the register, in front of
   the door, beside an item's shelf cell); ``near[1, O]`` (distance <= ``near_radius``, 2);
