@@ -6,9 +6,10 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _load_example(name: str):
-    """Import a module from examples/ by file name (they are scripts, not a package)."""
-    spec = importlib.util.spec_from_file_location(f"examples_{name}", ROOT / "examples" / f"{name}.py")
+def _load_example(name: str, folder: str = "examples"):
+    """Import a script from examples/ (or another folder) by file name: not a package."""
+    spec = importlib.util.spec_from_file_location(f"{folder.replace('/', '_')}_{name}",
+                                                  ROOT / folder / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

@@ -1,4 +1,4 @@
-"""The store's analysis scripts in examples/ measure what they say they measure."""
+"""The store's analysis scripts in scripts/analysis/ measure what they say they measure."""
 
 from __future__ import annotations
 
@@ -12,9 +12,11 @@ from normrl.train.config import TrainConfig
 from normrl.train.evaluate import initial_states, plan_policy
 from normrl.train.run import make_env
 
+ANALYSIS = "scripts/analysis"
+
 
 def test_the_searchers_view_is_the_observations_and_it_finds_the_goods():
-    example = _load_example("map_aware_search")
+    example = _load_example("map_aware_search", ANALYSIS)
     env, params = make_env(TrainConfig(env="Store-v0", institution="store", view="abstract"))
     graph = example.PoseGraph(env)
     states = initial_states(env, params, 64)
@@ -41,7 +43,7 @@ def test_the_searchers_view_is_the_observations_and_it_finds_the_goods():
 
 
 def test_paying_distance_of_the_planner_is_one_transfer_from_next_to_the_register():
-    example = _load_example("paying_distance")
+    example = _load_example("paying_distance", ANALYSIS)
     env, params = make_env(TrainConfig(env="Store3-v0", institution="store", view="abstract"))
     episodes = 4
     states = initial_states(env, params, episodes, seed=0)
@@ -82,7 +84,7 @@ def _brute_force_route(moves, discovers, costs, start, weights, length):
 
 
 def test_the_best_route_is_the_best_of_every_route_on_a_small_graph():
-    example = _load_example("search_bound")
+    example = _load_example("search_bound", ANALYSIS)
     rng = np.random.default_rng(3)
     for _ in range(5):
         poses, cells = 6, 4
@@ -102,7 +104,7 @@ def test_the_best_route_is_the_best_of_every_route_on_a_small_graph():
 
 
 def test_the_bound_is_below_the_greedy_searcher_and_its_costs_are_the_planners():
-    search, bound = _load_example("map_aware_search"), _load_example("search_bound")
+    search, bound = _load_example("map_aware_search", ANALYSIS), _load_example("search_bound", ANALYSIS)
     env, params = make_env(TrainConfig(env="Store-v0", institution="store", view="abstract"))
     graph = search.PoseGraph(env)
     costs = bound.informed_costs(env, graph, bound.pose_distances(graph.moves))

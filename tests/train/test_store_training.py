@@ -84,8 +84,8 @@ def test_evaluating_the_planner_gives_optimality_one():
 
 
 def test_search_cost_splits_the_planners_episodes_at_first_sight(root):
-    spec = importlib.util.spec_from_file_location("examples_search_cost",
-                                                  root / "examples/search_cost.py")
+    spec = importlib.util.spec_from_file_location("analysis_search_cost",
+                                                  root / "scripts/analysis/search_cost.py")
     search_cost = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(search_cost)
     episodes, first_sight = 6, {}

@@ -8,7 +8,7 @@ Goods; from there it follows the planner. Its episodes, divided by the optimum, 
 reference for what a policy that sees only its rays can reach. The searcher is greedy, so
 it is an upper bound on the best such policy, not a lower one.
 
-    python examples/map_aware_search.py --episodes 200
+    python scripts/analysis/map_aware_search.py --episodes 200
 """
 
 from __future__ import annotations

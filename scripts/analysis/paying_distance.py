@@ -6,7 +6,7 @@ is set by both. This script plays a checkpoint's policy on seeded episodes, reco
 Chebyshev distance to the register at the first transfer and the number of transfers, and
 splits them by outcome: adherent, or ended by a violation of before(Pay, Exit).
 
-    python examples/paying_distance.py runs/exp4b/checkpoint.npz --trial 6 --episodes 4000
+    python scripts/analysis/paying_distance.py runs/exp4b/checkpoint.npz --trial 6 --episodes 4000
 """
 
 from __future__ import annotations

@@ -17,9 +17,9 @@ the Goods, then the planner. The best route is found by A* over (pose, undiscove
 every step charging each undiscovered cell one step of latency, with the informed cost from
 the current pose as a consistent heuristic.
 
-    python examples/search_bound.py                 # every start pose, about 40 min on one core
-    python examples/search_bound.py --discover rays --starts 20   # rays only: the best route of
-                                                    # a robot that ignores near (achievable)
+    python scripts/analysis/search_bound.py     # every start pose, about 40 min on one core
+    python scripts/analysis/search_bound.py --discover rays --starts 20
+        # rays only: the best route of a robot that ignores near (achievable)
 """
 
 from __future__ import annotations

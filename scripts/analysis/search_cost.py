@@ -7,7 +7,7 @@ hits the Goods: the search before it, and the rest, which it compares with the p
 shortest adherent episode from the state at that step. If the policy were optimal from
 first sight on, its episodes would be (search + planner from first sight) / optimum long.
 
-    python examples/search_cost.py runs/exp4b/checkpoint.npz --trial 1 --episodes 200
+    python scripts/analysis/search_cost.py runs/exp4b/checkpoint.npz --trial 1 --episodes 200
 """
 
 from __future__ import annotations
