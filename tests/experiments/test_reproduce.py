@@ -100,18 +100,23 @@ def test_report_verdicts(tmp_path):
     assert "| Success | Success (1/2) | yes | 40 median (1/2) | 0.75 (0.50-1.00) |" in row
     assert "1.50 x (optimum 12.0 steps)" in row
     assert (tmp_path / "figures" / "exp1.png").exists()
+    exp1 = report[report.index("## Experiment 1"):report.index("## Experiment 2")]
+    assert "![Experiment 1: proof of concept](figures/exp1.png)" in exp1
+    assert "- **Ours:** `exp1` Success (1/2) (agrees). Agrees with the paper in 1 of 1." in exp1
 
 
-def test_report_target_counts_99_percent_over_a_thousand_episodes(tmp_path):
-    setting = tmp_path / "exp4-B-abstract"
-    setting.mkdir()
-    (setting / "summary.json").write_text(json.dumps(
-        {"config": {"num_envs": 2, "max_steps": 10, "seeds": 2}}))
-    # seed 0: 1,200 episodes at 99.5 % by step 40; seed 1: a row of 300 at 100 %, then 95 %
-    rows = [(0, 30, 0.99, 600), (1, 30, 1.0, 300), (0, 40, 1.0, 600), (1, 40, 0.95, 800)]
-    (setting / "metrics.csv").write_text(
-        "seed,env_steps,episode_return,adherence_rate,episodes\n"
-        + "".join(f"{s},{t},{a},{a},{e}\n" for s, t, a, e in rows))
+def test_report_is_for_a_reader_of_the_paper(tmp_path):
+    from normrl.experiments.report import CRITERION
+    from normrl.experiments.table import EXPERIMENTS
+
     report = write_report(tmp_path).read_text()
-    line = next(x for x in report.splitlines() if x.startswith("- exp4-B-abstract reaches"))
-    assert "within 1M steps in 1/2 trials" in line and "steps per trial: 40, never" in line
+    headings = [line for line in report.splitlines() if line.startswith("## ")]
+    assert headings == (["## Summary of results (the paper's table beside ours)",
+                         "## Criterion"] + [f"## {e.title}" for e in EXPERIMENTS]
+                        + ["## Experiment 5: multiple agents", "## Settings"])
+    assert CRITERION.count(". ") == 2 and CRITERION.endswith(".")  # three sentences
+    exp4 = report[report.index("## Experiment 4"):report.index("## Beyond the paper")]
+    verdict = [line for line in exp4.splitlines() if line.startswith("- **")]
+    assert [line.split(":**")[0] for line in verdict] == ["- **Setting", "- **Paper", "- **Ours"]
+    assert "`exp4-B-abstract` not run" in verdict[2]
+    assert "target" not in report.lower()

@@ -1,6 +1,7 @@
-"""``OUT/REPORT.md``: the paper's summary table and ours side by side, one row per setting
-with its numbers, and a figure per experiment, all read back from what ``OUT`` holds (so a
-report can be rewritten at any time, and settings not run yet show as such). Experiment 5
+"""``OUT/REPORT.md``, for a reader of the paper: its summary table beside ours, the criterion,
+per experiment a figure and a three-line verdict, then every setting's numbers; all read back
+from what ``OUT`` holds (so a report can be rewritten at any time, and settings not run yet
+show as such). Experiment 5
 (two agents, ``OUT/exp5/`` as :func:`normrl.train.ippo.run_exp5` writes it) has a row and a
 figure of its own: it is trained by independent PPO, outside the settings table."""
 
@@ -27,31 +28,23 @@ from normrl.experiments.table import (
     SETTINGS,
     SUMMARY_COLUMNS,
     SUMMARY_ROWS,
+    Experiment,
     Setting,
-    Training,
 )
-from normrl.train.metrics import POOLED_EPISODES_99, steps_to
+from normrl.train.metrics import steps_to
 
 SUCCESS_ADHERENCE = 0.9
 CRITERION = (
-    f"A trial succeeds when its final policy, evaluated on fresh seeded episodes with actions "
-    f"sampled as in training, adheres in at least {SUCCESS_ADHERENCE:.0%} of them (zero-shot "
-    "settings evaluate the source's policies unchanged in the new grounding or domain). A "
-    "setting is a **Success** when at least half of its trials succeed, else **Failed**; k/n "
-    "counts the successful trials. The paper's verdicts are read from its text and summary "
-    "table (docs/semantics.md §7); 'agrees' compares the two. *Steps to 90%* and *final training "
-    "adherence* use the training adherence rate pooled over the trailing logged rows that "
-    "finish at least num_envs episodes, and only from num_envs x max_steps steps on: before "
-    "that, the only finished episodes are those that ended early, which with the adherence "
-    "reward are the adherent ones, so the logged rate (and the early part of the adherence "
-    "curves in the figures) is biased towards 1. Episode length / optimum: mean over "
-    "adherent evaluation episodes that the exact planner solved of length / shortest "
-    "adherent length. Exp 5 (two agents) has no separate evaluation: a trial succeeds when "
-    f"its final joint adherence rate in training (the last tenth of training, actions "
-    f"sampled, the one trajectory of both robots adheres) is at least {SUCCESS_ADHERENCE:.0%}, "
-    "with the same Success / Failed rule; its episode length is set against a lower bound, "
-    "the buyer's optimum alone (the store planner for Robby from the same starts), not "
-    "the joint optimum.")
+    f"A trial succeeds when at least {SUCCESS_ADHERENCE:.0%} of its final policy's evaluation "
+    "episodes adhere (fresh seeded episodes, actions sampled as in training; zero-shot settings "
+    "run the source's policies unchanged), or, for Exp 5, which has no separate evaluation, when "
+    f"its final joint training adherence rate is at least {SUCCESS_ADHERENCE:.0%}. A setting is "
+    "a **Success** when at least half of its trials succeed (k/n counts them), else **Failed**, "
+    "and 'agrees' compares that with the paper's verdict as read from its text and summary "
+    "table. Training curves and steps to 90% count only from num_envs x max_steps steps on, "
+    "before which the only finished episodes are the early-ending (with the adherence reward, "
+    "adherent) ones, and episode length is divided by the exact planner's shortest adherent "
+    "episode (for Exp 5 by the buyer's alone, a lower bound).")
 EXP5_TITLE = "Experiment 5: multiple agents"
 EXP5_LABEL = "buyer and seller, two policies"
 EXP5_PAPER = ("both agents learn their normative policies and converge to near-optimal ones; "
@@ -87,9 +80,6 @@ class Result(_Verdict):
     evaluation: dict[str, Any] | None
     curves: list[list[dict[str, float]]]
     """Per trial, the pooled training adherence (:mod:`normrl.experiments.curves`)."""
-    curves_99: list[list[dict[str, float]]]
-    """The same pooled over at least 1,000 episodes, as ``steps_to_99`` is: one row of a few
-    hundred episodes is too noisy to say "reached 99 %"."""
 
     @property
     def successes(self) -> tuple[int, int] | None:
@@ -136,10 +126,9 @@ def load_results(out: Path) -> dict[str, Result]:
     results = {}
     for s in SETTINGS:
         summary = _read(out / s.name / "summary.json")
-        rows = read_rows(out / s.name) if summary else []  # read once, pooled two ways
+        rows = read_rows(out / s.name) if summary else []
         results[s.name] = Result(s, summary, _read(out / s.name / "evaluation.json"),
-                                 pool_trials(rows, summary),
-                                 pool_trials(rows, summary, enough=POOLED_EPISODES_99))
+                                 pool_trials(rows, summary))
     return results
 
 
@@ -245,30 +234,47 @@ def _exp5_reward(exp5: Exp5Result) -> str:
 
 
 def _exp5_lines(out: Path, exp5: Exp5Result) -> list[str]:
-    lines = ["", f"## {EXP5_TITLE}", "",
-             ("Robby (Buyer) and Kobby (Seller) in the market (institution market: the store's "
-             "norms plus mustAt(Seller, ReceivePayment, PayPlace) and equals(Pay, "
-             "ReceivePayment)), one policy each, trained in parallel by independent PPO "
-             f"(abstract view, {_exp5_reward(exp5)} shaping); each robot gets the shaping of "
-             "its roles' norms and both get the adherence reward (docs/multi_agent.md)."), "",
-             f"- `exp5`: {exp5.verdict()}. Paper: {EXP5_PAPER}."]
-    if exp5.summary is None or exp5.curves is None:
-        return lines
-    returns = exp5.summary.get("final_return", {})
-    if returns:
-        shown = ", ".join(f"{agent} {value:.2f}" for agent, value in returns.items())
-        lines.append(f"- Final cumulative reward (mean of seeds): {shown}; the paper expects "
-                     "the buyer's to be the higher.")
-    lines.append(f"- Final episode length / lower bound: {_exp5_length(exp5)}.")
-    (out / "figures").mkdir(exist_ok=True)
-    try:
-        plot_exp5(exp5.curves, out / "figures" / "exp5.png", EXP5_TITLE)
-    except NormrlError:  # matplotlib is optional: the numbers above still stand
-        return lines
-    return lines + ["", f"![{EXP5_TITLE}](figures/exp5.png)", "",
-                    ("Per tenth of training: the episodes that ended in it; the first tenths "
-                    "are biased towards adherent episodes (only early-ending episodes have "
-                    "finished).")]
+    lines = ["", f"## {EXP5_TITLE}", ""]
+    ours = f"`exp5` {exp5.verdict()}"
+    if exp5.summary is not None and exp5.curves is not None:
+        if exp5.success is not None:
+            ours += " (agrees)" if exp5.success else " (**disagrees**)"
+        returns = exp5.summary.get("final_return", {})
+        if returns:
+            shown = ", ".join(f"{agent} {value:.2f}" for agent, value in returns.items())
+            ours += f"; final cumulative reward (mean of seeds): {shown}"
+        ours += f"; episode length {_exp5_length(exp5)}"
+        (out / "figures").mkdir(exist_ok=True)
+        try:
+            plot_exp5(exp5.curves, out / "figures" / "exp5.png", EXP5_TITLE)
+            lines += [f"![{EXP5_TITLE}](figures/exp5.png)", ""]
+        except NormrlError:  # matplotlib is optional: the verdict still stands
+            pass
+    setting = ("Robby (Buyer) and Kobby (Seller) in the market (the store's norms plus "
+               "mustAt(Seller, ReceivePayment, PayPlace) and equals(Pay, ReceivePayment)), one "
+               f"policy each by independent PPO, abstract view, {_exp5_reward(exp5)} shaping")
+    return lines + _verdict_lines(setting, EXP5_PAPER, ours + ".")
+
+
+def _verdict_lines(setting: str, paper: str, ours: str) -> list[str]:
+    """The three-line verdict of an experiment."""
+    return [f"- **Setting:** {setting.rstrip('.')}.", f"- **Paper:** {paper}.",
+            f"- **Ours:** {ours}"]
+
+
+def _ours(experiment: Experiment, results: dict[str, Result]) -> str:
+    """Each setting's verdict, whether it agrees with the paper, and the tally."""
+    parts, agreed, compared = [], 0, 0
+    for name in experiment.settings:
+        result = results[name]
+        agrees = _agrees(result)
+        suffix = {"yes": " (agrees)", "**no**": " (**disagrees**)"}.get(agrees, "")
+        parts.append(f"`{name}` {result.verdict()}{suffix}")
+        if suffix:
+            compared += 1
+            agreed += agrees == "yes"
+    tally = f" Agrees with the paper in {agreed} of {compared}." if compared else ""
+    return "; ".join(parts) + "." + tally
 
 
 def _figures(out: Path, results: dict[str, Result]) -> dict[str, Path]:
@@ -288,21 +294,6 @@ def _figures(out: Path, results: dict[str, Result]) -> dict[str, Path]:
             figures[experiment.name] = plot_runs(runs, out / "figures" / f"{experiment.name}.png",
                                                  experiment.title)
     return figures
-
-
-def _targets(results: dict[str, Result]) -> list[str]:
-    """Issue 4's target for Exp 4 B abstract: >= 99% adherence within 1M steps in every
-    trial, with episodes at most 1.2 x the optimum."""
-    result = results["exp4-B-abstract"]
-    if result.summary is None:
-        return ["- exp4-B-abstract: not run"]
-    reached = [steps_to(c, 0.99) for c in result.curves_99]
-    within = sum(r is not None and r <= 1_000_000 for r in reached)
-    shown = ", ".join("never" if r is None else _millions(r) for r in reached)
-    return [(f"- exp4-B-abstract reaches 99% training adherence (over at least "
-             f"{POOLED_EPISODES_99:,} pooled episodes) within 1M steps in {within}/"
-             f"{len(reached)} trials (target: all; steps per trial: {shown}); episode "
-             f"length / optimum {_length_ratio(result)} (target <= 1.2).")]
 
 
 def _budget_lines(out: Path, results: dict[str, Result]) -> list[str]:
@@ -334,29 +325,17 @@ def write_report(out: str | Path) -> Path:
     exp5 = load_exp5(out)
     figures = _figures(out, results)
     lines = ["# normrl reproduce: the paper's experiments", ""]
-    lines += _budget_lines(out, results) + ["", "## Criterion", "", CRITERION, "",
-                                            "## Summary of results (paper's table vs ours)", ""]
-    lines += _summary_table(results, exp5) + ["", "## Settings", ""] + _settings_table(results)
-    lines.append(_exp5_row(exp5))
-    lines += ["", "## Target of issue 4", ""] + _targets(results)
+    lines += _budget_lines(out, results)
+    lines += ["", "## Summary of results (the paper's table beside ours)", ""]
+    lines += _summary_table(results, exp5) + ["", "## Criterion", "", CRITERION]
     for experiment in EXPERIMENTS:
-        lines += ["", f"## {experiment.title}", "", experiment.description, ""]
-        for name in experiment.settings:
-            s = results[name].setting
-            if isinstance(s, Training):
-                kind = (f"fine-tunes {s.init_from}'s policy" if s.init_from else "trains")
-                kind += f"; {s.view} view, {s.reward} reward"
-            else:
-                kind = f"evaluates {s.source}'s policy unchanged"
-            lines.append(f"- `{name}` ({kind}; {s.env}, institution {s.institution}"
-                         f"{', Goods ' + '/'.join(s.goods) if s.goods else ''}): "
-                         f"{results[name].verdict()}. Paper: {s.paper.text}.")
+        lines += ["", f"## {experiment.title}", ""]
         if experiment.name in figures:
-            lines += ["", f"![{experiment.title}](figures/{experiment.name}.png)", "",
-                      ("Training curves pooled over at least num_envs finished episodes per "
-                       "point; until num_envs x max_steps steps the adherence rate is biased "
-                       "towards 1 (only early-ending episodes have finished).")]
+            lines += [f"![{experiment.title}](figures/{experiment.name}.png)", ""]
+        lines += _verdict_lines(experiment.description, experiment.paper,
+                                _ours(experiment, results))
     lines += _exp5_lines(out, exp5)
+    lines += ["", "## Settings", ""] + _settings_table(results) + [_exp5_row(exp5)]
     path = out / "REPORT.md"
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text("\n".join(lines) + "\n")

@@ -88,6 +88,8 @@ class Experiment:
     plotted: tuple[str, ...]
     """Training settings drawn in the experiment's figure (the paper's curves)."""
     description: str
+    paper: str
+    """What the paper found, in one line (its section "Experiments")."""
 
 
 def _store(name: str, experiment: str, label: str, view: View, reward: Reward, paper: Finding,
@@ -139,26 +141,34 @@ SETTINGS: tuple[Setting, ...] = (
 
 EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("exp1", "Experiment 1: proof of concept", ("exp1",), ("exp1",),
-               "3-item store, standard view, adherence reward only (Goods = battery)."),
+               "3-item store, standard view, adherence reward only (Goods = battery).",
+               "learns; the best of 10 trials is near optimal"),
     Experiment("exp2", "Experiment 2: learning abstract policies",
                ("exp2-standard", "exp2-abstract"), ("exp2-standard", "exp2-abstract"),
-               "13-item store, adherence reward only, standard vs abstract view."),
+               "13-item store, adherence reward only, standard vs abstract view.",
+               "standard fails in almost all of 10 trials within 4M steps; abstract converges "
+               "in almost all"),
     Experiment("exp3", "Experiment 3: transfer of learning",
                ("exp3-A", "exp3-B1", "exp3-B2", "exp3-B3"), ("exp3-B2", "exp3-B3"),
                "The Exp 2 abstract policy re-grounded (A: Goods = drill) and moved to the "
                "factory yard (B1 as is, B2 after 200k steps of fine-tuning), against B3 "
-               "trained in the factory yard from scratch."),
+               "trained in the factory yard from scratch.",
+               "A works; B1 mostly works; B2 is no better than B1; B3 learns nothing "
+               "significant in 4M steps"),
     Experiment("exp4", "Experiment 4: normative feedback",
                ("exp4-A-standard", "exp4-A-abstract", "exp4-B-standard", "exp4-B-abstract"),
                ("exp4-A-standard", "exp4-A-abstract", "exp4-B-standard", "exp4-B-abstract"),
                "13-item store with the 5-norm institution (adds the Exit norms); shaping A "
-               "(stop_after_violation) and B (restart_after_violation), standard and abstract."),
+               "(stop_after_violation) and B (restart_after_violation), standard and abstract.",
+               "all four improve on Exp 2; abstract + B is best; 4M steps are not enough for "
+               "every trial"),
     Experiment("beyond", "Beyond the paper: randomised grounding",
                ("beyond-random", "beyond-single", "beyond-random-heldout",
                 "beyond-single-heldout"), ("beyond-random", "beyond-single"),
                f"Abstract training with Goods drawn per episode from {', '.join(SEEN_ITEMS)}, "
                f"evaluated zero-shot on {', '.join(HELD_OUT_ITEMS)} (never grounded in "
-               "training), against a policy trained on the battery alone."),
+               "training), against a policy trained on the battery alone.",
+               "not in the paper; it asks whether a randomised grounding transfers better"),
 )
 
 # The paper's "Summary of Results" table: (row, {column: (paper's entry, our settings)}).

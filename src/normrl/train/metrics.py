@@ -20,7 +20,7 @@ TAGS = {"episode_return": "Environment/Cumulative Reward",
         "entropy": "Policy/Entropy", "policy_loss": "Losses/Policy Loss",
         "value_loss": "Losses/Value Loss", "approx_kl": "Policy/Approx KL",
         "steps_per_second": "Performance/Steps per Second"}
-POOLED_EPISODES_99 = 1000  # episodes behind a "reached 99 %" (summary steps_to_99, the report)
+POOLED_EPISODES_99 = 1000  # episodes behind a "reached 99 %" (summary steps_to_99)
 
 
 def columns(norm_names: list[str]) -> list[str]:
