@@ -7,14 +7,17 @@ Register it before loading an institution that uses it:
 
     import never_at            # or: from never_at import NEVER_AT
     normrl.register_qualifier(never_at.NEVER_AT)
+
+The monitor (``init``, ``update``, ``verdict``) is written once, against the array namespace
+``xp`` it is handed: the same code runs on NumPy (the wrappers, ``normrl verify``) and on JAX
+(the environments' jitted steps). Reductions are over trailing axes (``axis=-1``,
+``x[..., None]``), so it also steps a batch of frames at once.
 """
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-
 from normrl import Qualifier
-from normrl.semantics.ops import activations, at_target
+from normrl.semantics.ops import activations, any_pair, at_target
 
 
 def reference(prefix, triples):
@@ -25,17 +28,17 @@ def reference(prefix, triples):
     return not violated, violated
 
 
-def init(triples):
-    return {"violated": jnp.zeros((), dtype=bool)}
+def init(triples, xp):
+    return {"violated": xp.zeros((), dtype=xp.bool)}
 
 
-def update(summary, frame, triples):
+def update(summary, frame, triples, xp):
     (triple,) = triples
-    there = activations(frame, triple) & at_target(frame, triple)[:, None]
-    return {"violated": summary["violated"] | jnp.any(there)}
+    there = activations(frame, triple) & at_target(frame, triple, xp)[..., None]
+    return {"violated": summary["violated"] | any_pair(there, xp)}
 
 
-def verdict(summary, triples):
+def verdict(summary, triples, xp):
     violated = summary["violated"]
     return ~violated, violated, violated  # fulfilled, violated, final
 

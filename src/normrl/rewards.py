@@ -1,4 +1,6 @@
-"""Norm rewards ``F_norm`` (semantics.md §5) as pure JAX functions.
+"""Norm rewards ``F_norm`` (semantics.md §5) as pure functions of an array namespace ``xp``
+(:mod:`normrl.semantics.xp`): JAX by default, inside the environments' jitted steps, or NumPy
+(``xp=numpy_namespace()``, ``RewardParams.for_family(..., backend="numpy")``) in the wrappers.
 
 Every family maps the norm states before and after a step, plus a small carry, to a
 reward per agent and whether the episode should end:
@@ -16,18 +18,18 @@ reward per agent and whether the episode should end:
 
 Every agent also gets ``-step_penalty`` each step. Multi-agent: the adherence reward goes
 to every agent grounded to some role; a norm's shaping reward goes to the agents grounded
-to the roles of that norm's triples (``Monitor.norm_agents``).
+to the roles of that norm's triples (``Monitor.norm_agents``). The norm states may carry a
+leading batch axis (``ns[E, N]``), which the NumPy wrappers use to step many environments.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from normrl.semantics.reference import FULFILLED, NEUTRAL, VIOLATED
+from normrl.semantics.xp import ArrayNamespace, jax_namespace, namespace
 
 FAMILIES = ("adherence", "transitions", "stop_after_violation", "restart_after_violation")
 STEP_PENALTY = 1e-4
@@ -36,22 +38,26 @@ STEP_PENALTY = 1e-4
 class RewardParams(NamedTuple):
     """Data (not code): a batch of environments may mix families without recompiling."""
 
-    family: jax.Array  # int32 index into FAMILIES
-    table: jax.Array  # float32[N, 3, 3]: reward of each (from, to) transition per norm
-    adherence_reward: jax.Array  # float32
-    step_penalty: jax.Array  # float32
+    family: Any  # int32 index into FAMILIES
+    table: Any  # float32[N, 3, 3]: reward of each (from, to) transition per norm
+    adherence_reward: Any  # float32
+    step_penalty: Any  # float32
 
     @classmethod
     def for_family(cls, family: str, num_norms: int, *, table=None,
-                   adherence_reward: float = 1.0, step_penalty: float = STEP_PENALTY) -> RewardParams:
+                   adherence_reward: float = 1.0, step_penalty: float = STEP_PENALTY,
+                   backend: str = "jax") -> RewardParams:
+        """The parameters as arrays of ``backend`` ("jax" or "numpy")."""
         if family not in FAMILIES:
             raise ValueError(f"unknown reward family '{family}'; expected one of "
                              f"{', '.join(FAMILIES)}")
         if table is None:
             table = default_table(num_norms, family)
         table = np.broadcast_to(np.asarray(table, dtype=np.float32), (num_norms, 3, 3))
-        return cls(jnp.int32(FAMILIES.index(family)), jnp.asarray(table),
-                   jnp.float32(adherence_reward), jnp.float32(step_penalty))
+        xp = namespace(backend)
+        return cls(xp.asarray(FAMILIES.index(family), dtype=xp.int32), xp.asarray(table),
+                   xp.asarray(adherence_reward, dtype=xp.float32),
+                   xp.asarray(step_penalty, dtype=xp.float32))
 
 
 def default_table(num_norms: int, family: str = "transitions") -> np.ndarray:
@@ -66,36 +72,39 @@ def default_table(num_norms: int, family: str = "transitions") -> np.ndarray:
 
 
 class RewardCarry(NamedTuple):
-    violated: jax.Array  # bool: some norm has been v in this episode
-    adhered: jax.Array  # bool: the prefix has adhered at some step
+    violated: Any  # bool: some norm has been v in this episode
+    adhered: Any  # bool: the prefix has adhered at some step
 
 
-def reward_init(ns: jax.Array) -> RewardCarry:
+def reward_init(ns: Any, xp: ArrayNamespace | None = None) -> RewardCarry:
     """The carry at reset, from the norm states of the empty prefix."""
-    return RewardCarry(jnp.any(ns == VIOLATED), jnp.all(ns == FULFILLED) & (ns.shape[0] > 0))
+    xp = xp or jax_namespace()
+    return RewardCarry(xp.any(ns == VIOLATED, axis=-1),
+                       xp.all(ns == FULFILLED, axis=-1) & (ns.shape[-1] > 0))
 
 
-def norm_reward(params: RewardParams, carry: RewardCarry, prev_ns: jax.Array, ns: jax.Array,
-                norm_agents: jax.Array, role_agents: jax.Array):
+def norm_reward(params: RewardParams, carry: RewardCarry, prev_ns: Any, ns: Any,
+                norm_agents: Any, role_agents: Any, xp: ArrayNamespace | None = None):
     """One step: ``(carry, reward float32[A], done bool)``.
 
     ``norm_agents`` bool[N, A]: which agents each norm's shaping reward goes to;
     ``role_agents`` bool[A]: the agents grounded to some role (they get the adherence reward).
     """
+    xp = xp or jax_namespace()
     family = params.family
-    adheres = jnp.all(ns == FULFILLED)
+    adheres = xp.all(ns == FULFILLED, axis=-1)
     first_adherence = adheres & ~carry.adhered
-    violated_now = jnp.any(ns == VIOLATED)
+    violated_now = xp.any(ns == VIOLATED, axis=-1)
     violated = carry.violated | violated_now
 
-    per_norm = params.table[jnp.arange(ns.shape[0]), prev_ns, ns]
+    per_norm = params.table[xp.arange(ns.shape[-1]), prev_ns, ns]
     is_adherence = family == FAMILIES.index("adherence")
     stops = family >= FAMILIES.index("stop_after_violation")
-    per_norm = jnp.where(is_adherence | (stops & violated), 0.0, per_norm)
+    per_norm = xp.where(is_adherence | (stops & violated[..., None]), 0.0, per_norm)
 
-    shaping = jnp.sum(per_norm[:, None] * norm_agents, axis=0)
-    bonus = jnp.where(first_adherence, params.adherence_reward, 0.0) * role_agents
-    reward = (shaping + bonus - params.step_penalty).astype(jnp.float32)
+    shaping = xp.sum(per_norm[..., :, None] * norm_agents, axis=-2)
+    bonus = xp.where(first_adherence, params.adherence_reward, 0.0)[..., None] * role_agents
+    reward = (shaping + bonus - params.step_penalty).astype(xp.float32)
     restarts = family == FAMILIES.index("restart_after_violation")
     done = adheres | (restarts & violated_now)
     return RewardCarry(violated, carry.adhered | adheres), reward, done

@@ -68,8 +68,10 @@ def _subset(choose: Chooser, names: Sequence[str], at_least: int = 1) -> tuple[s
 
 
 def random_case(choose: Chooser, qualifiers: Sequence[Qualifier], max_norms: int = 3,
-                max_steps: int = 50) -> Case:
-    """A random institution over ``qualifiers``, an admissible grounding, and a trajectory."""
+                max_steps: int = 50, agents: int = len(AGENTS)) -> Case:
+    """A random institution over ``qualifiers``, an admissible grounding, and a trajectory,
+    in a domain of the first ``agents`` of :data:`AGENTS`."""
+    names = AGENTS[:agents]
     norms = []
     for _ in range(choose.integer(1, max_norms)):
         qualifier = qualifiers[choose.integer(0, len(qualifiers) - 1)]
@@ -82,13 +84,13 @@ def random_case(choose: Chooser, qualifiers: Sequence[Qualifier], max_norms: int
             norms.append(norm)
     institution = Institution("Random", ROLES, ACTS, ARTS, tuple(norms))
 
-    roles = {r: _subset(choose, AGENTS) for r in ROLES}
+    roles = {r: _subset(choose, names) for r in ROLES}
     acts = {k: _subset(choose, BEHAVIORS) for k in ACTS}
     arts = {m: _subset(choose, OBJECTS[:4]) for m in ARTS}
     # admissible by construction: every agent can do every behavior grounded to each act
-    can = {a: frozenset(b for b in BEHAVIORS if choose.integer(0, 3)) for a in AGENTS}
+    can = {a: frozenset(b for b in BEHAVIORS if choose.integer(0, 3)) for a in names}
     can = {a: bs | {acts[k][0] for k in ACTS} for a, bs in can.items()}
-    domain = Domain("random", AGENTS, BEHAVIORS, OBJECTS, can)
+    domain = Domain("random", names, BEHAVIORS, OBJECTS[:4] + names, can)
     grounding = Grounding(roles, acts, arts)
 
     steps = choose.integer(1, max_steps)
@@ -115,11 +117,14 @@ def grounded_norms(case: Case) -> list[tuple[str, list[GroundedTriple]]]:
     return out
 
 
-def monitor_states(case: Case, max_steps: int = 50) -> tuple[np.ndarray, np.ndarray]:
-    """The monitor's ns and final after every prefix: int8[T, N], bool[T, N]."""
+def monitor_states(case: Case, max_steps: int = 50,
+                   backend: str = "jax") -> tuple[np.ndarray, np.ndarray]:
+    """The monitor's ns and final after every prefix on ``backend``: int8[T, N], bool[T, N]."""
     from normrl.semantics.monitor import Monitor
 
-    monitor = Monitor(case.institution)
+    if backend == "numpy":  # nothing to compile, so no padding
+        max_steps = 0
+    monitor = Monitor(case.institution, backend=backend)
     masks = case.grounding.masks(case.institution, case.domain)
     steps = len(case.frames)
     padded = {cls: np.zeros((max(max_steps, steps), *case.domain.shape(cls)), dtype=bool)
@@ -131,23 +136,35 @@ def monitor_states(case: Case, max_steps: int = 50) -> tuple[np.ndarray, np.ndar
     return np.asarray(ns)[:steps], np.asarray(final)[:steps]
 
 
-def mismatches(case: Case, max_steps: int = 50) -> list[str]:
-    """Every disagreement between monitor and reference, and every unsound 'final'."""
+def mismatches(case: Case, max_steps: int = 50,
+               backends: Sequence[str] = ("jax", "numpy")) -> list[str]:
+    """Every disagreement between the monitor on each of ``backends`` and the reference, and
+    every unsound 'final'."""
     expected = evaluate_prefixes(grounded_norms(case), case.frames)
-    ns, final = monitor_states(case, max_steps)
+    problems = []
+    for backend in backends:
+        problems += _mismatches(case, expected, *monitor_states(case, max_steps, backend),
+                                backend)
+    return problems
+
+
+def _mismatches(case: Case, expected: np.ndarray, ns: np.ndarray, final: np.ndarray,
+                backend: str) -> list[str]:
     problems = []
     for t, n in zip(*np.nonzero(ns != expected)):
-        problems.append(f"t={t} {case.institution.norms[n]}: monitor "
+        problems.append(f"t={t} {case.institution.norms[n]}: {backend} monitor "
                         f"{STATE_LETTERS[ns[t, n]]}, reference {STATE_LETTERS[expected[t, n]]}")
     for t, n in zip(*np.nonzero(final)):
         if (expected[t:, n] != expected[t, n]).any():
-            problems.append(f"t={t} {case.institution.norms[n]}: reported final, but changes later")
+            problems.append(f"t={t} {case.institution.norms[n]}: {backend} monitor reported "
+                            "final, but the state changes later")
     return problems
 
 
 def check_qualifier(qualifier: Qualifier | str, examples: int = 200, seed: int = 0,
-                    max_steps: int = 50) -> int:
-    """Compare monitor and reference on random single-norm cases; returns prefixes checked."""
+                    max_steps: int = 50, backends: Sequence[str] = ("jax", "numpy")) -> int:
+    """Compare the monitor on each backend with the reference on random single-norm cases;
+    returns the prefixes checked."""
     if isinstance(qualifier, str):
         qualifier = registered_qualifiers()[qualifier]
     if registered_qualifiers().get(qualifier.name) is not qualifier:
@@ -157,7 +174,7 @@ def check_qualifier(qualifier: Qualifier | str, examples: int = 200, seed: int =
     checked = 0
     for _ in range(examples):
         case = random_case(choose, [qualifier], max_norms=1, max_steps=max_steps)
-        problems = mismatches(case, max_steps)
+        problems = mismatches(case, max_steps, backends)
         if problems:
             raise AssertionError(f"{qualifier.name}: monitor and reference disagree\n"
                                  + "\n".join(problems[:5]) + "\n" + case.describe())

@@ -1,4 +1,5 @@
-"""Small worlds for hand-written semantics cases, checked on both evaluators."""
+"""Small worlds for hand-written semantics cases, checked on the reference and on the monitor's
+two backends."""
 
 from __future__ import annotations
 
@@ -48,9 +49,11 @@ def states(norms, frames, **grounding_changes) -> list[str]:
         grounded.append((norm.qualifier, triples))
     expected = evaluate_prefixes(grounded, frames)
     stacked = {cls: np.stack([f[cls] for f in frames]) for cls in frames[0]}
-    ns, _ = Monitor(inst).run(masks, stacked)
-    ns = np.asarray(ns)
-    assert (ns == expected).all(), f"monitor {ns.T.tolist()} != reference {expected.T.tolist()}"
+    for backend in ("numpy", "jax"):
+        ns, _ = Monitor(inst, backend=backend).run(masks, stacked)
+        ns = np.asarray(ns)
+        assert (ns == expected).all(), (f"{backend} monitor {ns.T.tolist()} != reference "
+                                        f"{expected.T.tolist()}")
     return ["".join(STATE_LETTERS[s] for s in ns[:, n]) for n in range(len(norms))]
 
 
@@ -61,4 +64,6 @@ def finality(norms, frames, **grounding_changes) -> list[str]:
     stacked = {cls: np.stack([f[cls] for f in frames]) for cls in frames[0]}
     _, final = Monitor(inst).run(masks, stacked)
     final = np.asarray(final)
+    _, numpy_final = Monitor(inst, backend="numpy").run(masks, stacked)
+    assert (np.asarray(numpy_final) == final).all()
     return ["".join("y" if x else "-" for x in final[:, n]) for n in range(len(norms))]

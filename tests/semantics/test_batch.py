@@ -95,4 +95,4 @@ def test_run_shares_compiled_code_across_groundings(setting):
 def monitor_cache_size() -> int:
     from normrl.semantics import monitor as monitor_module
 
-    return monitor_module._run._cache_size()
+    return monitor_module._jax_runners()[0]._cache_size()

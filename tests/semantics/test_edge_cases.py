@@ -113,3 +113,13 @@ def test_role_in_third_place_stands_for_its_agents():
                                      "acts": {"Pay": ["transfer"]}})
     masks = grounding.masks(inst, domain)
     assert masks.target[inst.target_index("Seller")].tolist() == [False, True, False]
+
+
+def test_must_not_ignores_its_art_must_not_use_reads_it():
+    """"Never get the goods" vs "never get the goods using the battery": a pick of the drill,
+    or of nothing, violates mustNot but not mustNotUse."""
+    norms = ["mustNot(Buyer, GetGoods, Goods)", "mustNotUse(Buyer, GetGoods, Goods)"]
+    frames = [IDLE, step(PICK), step(PICK, used=[("robby", "pick", "drill")]),
+              step(PICK, used=[("robby", "pick", "battery")])]
+    assert states(norms, frames) == ["fvvv", "fffv"]
+    assert finality(norms, frames) == ["-yyy", "---y"]

@@ -1,5 +1,5 @@
-"""The monitor equals the reference after every prefix (semantics.md §4), for every
-registered qualifier, the user-defined one of the docs included."""
+"""The monitor equals the reference after every prefix (semantics.md §4), on both backends
+(JAX and NumPy), for every registered qualifier, the user-defined one of the docs included."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from normrl.semantics.builtins import BUILTINS, _pairwise_init, _pairwise_verdict
-from normrl.semantics.ops import activations, all_pairs
+from normrl.semantics.ops import activations, all_pairs, any_pair
 from normrl.semantics.qualifiers import (
     Qualifier,
     register_qualifier,
@@ -37,7 +37,7 @@ QUALIFIER_NAMES = [q.name for q in BUILTINS] + ["neverAt"]
 def test_single_norm_monitor_equals_reference(never_at, name, data):
     qualifier = registered_qualifiers()[name]
     case = random_case(HypothesisChooser(data), [qualifier], max_norms=1)
-    assert mismatches(case) == [], case.describe()
+    assert mismatches(case, backends=("jax", "numpy")) == [], case.describe()
 
 
 @settings(max_examples=150, **SETTINGS)
@@ -45,13 +45,13 @@ def test_single_norm_monitor_equals_reference(never_at, name, data):
 def test_institution_monitor_equals_reference(never_at, data):
     qualifiers = list(registered_qualifiers().values())
     case = random_case(HypothesisChooser(data), qualifiers, max_norms=4)
-    assert mismatches(case) == [], case.describe()
+    assert mismatches(case, backends=("jax", "numpy")) == [], case.describe()
 
 
-def _before_without_late_check_update(summary, frame, triples):
+def _before_without_late_check_update(summary, frame, triples, xp):
     first, second = triples
     act1, act2 = activations(frame, first), activations(frame, second)
-    early = act2.any() & ~all_pairs(summary["seen1"], first)
+    early = any_pair(act2, xp) & ~all_pairs(summary["seen1"], first, xp)
     return {"violated": summary["violated"] | early,
             "seen1": summary["seen1"] | act1, "seen2": summary["seen2"] | act2}
 
@@ -63,7 +63,8 @@ def test_checker_catches_a_wrong_monitor():
                        _pairwise_init, _before_without_late_check_update, _pairwise_verdict)
     register_qualifier(broken)
     try:
-        with pytest.raises(AssertionError, match="monitor and reference disagree"):
-            check_qualifier(broken, examples=200)
+        for backend in ("jax", "numpy"):
+            with pytest.raises(AssertionError, match=f"{backend} monitor"):
+                check_qualifier(broken, examples=200, backends=(backend,))
     finally:
         unregister_qualifier("brokenBefore")

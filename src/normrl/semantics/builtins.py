@@ -5,17 +5,16 @@ Reference rules take a :class:`~normrl.semantics.reference.Prefix` and
 :class:`~normrl.semantics.reference.GroundedTriple` s and return ``(F, V)``. Monitors keep
 a summary of a few booleans per grounded agent or (agent, behavior) pair; ``update``
 folds in one frame, ``verdict`` reads ``(F, V, final)`` off the summary, where ``final``
-means no continuation of the prefix can change the verdict.
+means no continuation of the prefix can change the verdict. Monitors are written against the
+array namespace ``xp`` (:mod:`.xp`), so one definition runs on NumPy and on JAX.
 """
 
 from __future__ import annotations
 
 from itertools import product
 
-from normrl._lazy import jnp
-from normrl.semantics.ops import activations, all_agents, all_pairs, at_target, uses
+from normrl.semantics.ops import activations, all_agents, all_pairs, any_pair, at_target, uses
 from normrl.semantics.qualifiers import Qualifier
-
 
 
 def _ever_active(prefix, a, b):
@@ -30,17 +29,17 @@ def must_reference(prefix, triples):
     return fulfilled, False
 
 
-def must_init(triples):
-    return {"done": jnp.zeros_like(triples[0].agents)}
+def must_init(triples, xp):
+    return {"done": xp.zeros_like(triples[0].agents)}
 
 
-def must_update(summary, frame, triples):
-    return {"done": summary["done"] | jnp.any(activations(frame, triples[0]), axis=1)}
+def must_update(summary, frame, triples, xp):
+    return {"done": summary["done"] | xp.any(activations(frame, triples[0]), axis=-1)}
 
 
-def must_verdict(summary, triples):
-    fulfilled = all_agents(summary["done"], triples[0])
-    return fulfilled, jnp.zeros_like(fulfilled), fulfilled
+def must_verdict(summary, triples, xp):
+    fulfilled = all_agents(summary["done"], triples[0], xp)
+    return fulfilled, xp.zeros_like(fulfilled), fulfilled
 
 
 # mustNot(r, α, κ): V ⇔ ∃ an activation; F ⇔ ¬V.
@@ -51,15 +50,15 @@ def must_not_reference(prefix, triples):
     return not violated, violated
 
 
-def _violated_init(triples):
-    return {"violated": jnp.zeros((), dtype=bool)}
+def _violated_init(triples, xp):
+    return {"violated": xp.zeros((), dtype=xp.bool)}
 
 
-def must_not_update(summary, frame, triples):
-    return {"violated": summary["violated"] | jnp.any(activations(frame, triples[0]))}
+def must_not_update(summary, frame, triples, xp):
+    return {"violated": summary["violated"] | any_pair(activations(frame, triples[0]), xp)}
 
 
-def _not_violated_verdict(summary, triples):
+def _not_violated_verdict(summary, triples, xp):
     violated = summary["violated"]
     return ~violated, violated, violated
 
@@ -73,12 +72,12 @@ def use_reference(prefix, triples):
     return not violated, violated
 
 
-def _wrong_use(frame, triple):
-    return jnp.any(activations(frame, triple) & ~uses(frame, triple))
+def _wrong_use(frame, triple, xp):
+    return any_pair(activations(frame, triple) & ~uses(frame, triple, xp), xp)
 
 
-def use_update(summary, frame, triples):
-    return {"violated": summary["violated"] | _wrong_use(frame, triples[0])}
+def use_update(summary, frame, triples, xp):
+    return {"violated": summary["violated"] | _wrong_use(frame, triples[0], xp)}
 
 
 # mustUse(r, α, κ): V as use; F ⇔ ¬V ∧ ∀a∈A_r ∃b,t act(a,b,t) ∧ use(a,b,t).
@@ -91,19 +90,36 @@ def must_use_reference(prefix, triples):
     return (not violated) and done, violated
 
 
-def must_use_init(triples):
-    return {"violated": jnp.zeros((), dtype=bool), "done": jnp.zeros_like(triples[0].agents)}
+def must_use_init(triples, xp):
+    return {"violated": xp.zeros((), dtype=xp.bool), "done": xp.zeros_like(triples[0].agents)}
 
 
-def must_use_update(summary, frame, triples):
+def must_use_update(summary, frame, triples, xp):
     (tr,) = triples
-    right = jnp.any(activations(frame, tr) & uses(frame, tr), axis=1)
-    return {"violated": summary["violated"] | _wrong_use(frame, tr), "done": summary["done"] | right}
+    right = xp.any(activations(frame, tr) & uses(frame, tr, xp), axis=-1)
+    return {"violated": summary["violated"] | _wrong_use(frame, tr, xp),
+            "done": summary["done"] | right}
 
 
-def must_use_verdict(summary, triples):
+def must_use_verdict(summary, triples, xp):
     violated = summary["violated"]
-    return ~violated & all_agents(summary["done"], triples[0]), violated, violated
+    return ~violated & all_agents(summary["done"], triples[0], xp), violated, violated
+
+
+# mustNotUse(r, α, κ): V ⇔ ∃ an activation with use(a,b,t); F ⇔ ¬V. Unlike mustNot, which
+# ignores its art, an activation that uses no object grounded to κ does not violate it.
+
+def must_not_use_reference(prefix, triples):
+    (tr,) = triples
+    violated = any(prefix.act(a, b, t) and prefix.use(a, b, t, tr.objects)
+                   for a, b in tr.pairs for t in prefix.times)
+    return not violated, violated
+
+
+def must_not_use_update(summary, frame, triples, xp):
+    (tr,) = triples
+    used = any_pair(activations(frame, tr) & uses(frame, tr, xp), xp)
+    return {"violated": summary["violated"] | used}
 
 
 # at(r, α, κ): V ⇔ ∃ an activation with ¬at(a,t); F ⇔ ¬V.
@@ -115,10 +131,10 @@ def at_reference(prefix, triples):
     return not violated, violated
 
 
-def at_update(summary, frame, triples):
+def at_update(summary, frame, triples, xp):
     (tr,) = triples
-    away = activations(frame, tr) & ~at_target(frame, tr)[:, None]
-    return {"violated": summary["violated"] | jnp.any(away)}
+    away = activations(frame, tr) & ~at_target(frame, tr, xp)[..., None]
+    return {"violated": summary["violated"] | any_pair(away, xp)}
 
 
 # mustAt(r, α, κ): F ⇔ ∀a∈A_r ∃b,t act(a,b,t) ∧ at(a,t); never V.
@@ -130,10 +146,10 @@ def must_at_reference(prefix, triples):
     return fulfilled, False
 
 
-def must_at_update(summary, frame, triples):
+def must_at_update(summary, frame, triples, xp):
     (tr,) = triples
-    there = activations(frame, tr) & at_target(frame, tr)[:, None]
-    return {"done": summary["done"] | jnp.any(there, axis=1)}
+    there = activations(frame, tr) & at_target(frame, tr, xp)[..., None]
+    return {"done": summary["done"] | xp.any(there, axis=-1)}
 
 
 # before(T1, T2), over every pair (a1,b1,a2,b2) ∈ A_r1×B_α1×A_r2×B_α2:
@@ -153,27 +169,28 @@ def before_reference(prefix, triples):
     return (not violated) and both, violated
 
 
-def _pairwise_init(triples):
+def _pairwise_init(triples, xp):
     first, second = triples
-    return {"violated": jnp.zeros((), dtype=bool),
-            "seen1": jnp.zeros_like(first.pairs), "seen2": jnp.zeros_like(second.pairs)}
+    return {"violated": xp.zeros((), dtype=xp.bool),
+            "seen1": xp.zeros_like(first.pairs), "seen2": xp.zeros_like(second.pairs)}
 
 
-def before_update(summary, frame, triples):
+def before_update(summary, frame, triples, xp):
     first, second = triples
     act1, act2 = activations(frame, first), activations(frame, second)
     # a second-triple activation while some first pair has never been active before now,
     # or a first-triple activation at or after any second-triple activation
-    too_early = jnp.any(act2) & ~all_pairs(summary["seen1"], first)
-    too_late = jnp.any(act1) & (jnp.any(summary["seen2"]) | jnp.any(act2))
+    too_early = any_pair(act2, xp) & ~all_pairs(summary["seen1"], first, xp)
+    too_late = any_pair(act1, xp) & (any_pair(summary["seen2"], xp) | any_pair(act2, xp))
     return {"violated": summary["violated"] | too_early | too_late,
             "seen1": summary["seen1"] | act1, "seen2": summary["seen2"] | act2}
 
 
-def _pairwise_verdict(summary, triples):
+def _pairwise_verdict(summary, triples, xp):
     first, second = triples
     violated = summary["violated"]
-    fulfilled = ~violated & all_pairs(summary["seen1"], first) & all_pairs(summary["seen2"], second)
+    fulfilled = (~violated & all_pairs(summary["seen1"], first, xp)
+                 & all_pairs(summary["seen2"], second, xp))
     return fulfilled, violated, violated
 
 
@@ -190,12 +207,12 @@ def equals_reference(prefix, triples):
     return (not violated) and both, violated
 
 
-def equals_update(summary, frame, triples):
+def equals_update(summary, frame, triples, xp):
     first, second = triples
     act1, act2 = activations(frame, first), activations(frame, second)
-    all1, all2 = all_pairs(frame["active"], first), all_pairs(frame["active"], second)
+    all1, all2 = all_pairs(frame["active"], first, xp), all_pairs(frame["active"], second, xp)
     # some first pair differs from some second pair at this step
-    differs = (jnp.any(act1) & ~all2) | (~all1 & jnp.any(act2))
+    differs = (any_pair(act1, xp) & ~all2) | (~all1 & any_pair(act2, xp))
     return {"violated": summary["violated"] | differs,
             "seen1": summary["seen1"] | act1, "seen2": summary["seen2"] | act2}
 
@@ -205,12 +222,15 @@ BUILTINS = (
     Qualifier("must", 1, ACTIVE, must_reference, must_init, must_update, must_verdict,
               "the role's agents perform the act at least once"),
     Qualifier("mustNot", 1, ACTIVE, must_not_reference, _violated_init, must_not_update,
-              _not_violated_verdict, "the role's agents never perform the act"),
+              _not_violated_verdict, "the role's agents never perform the act (whatever the art: it is ignored)"),
     Qualifier("use", 1, ACTIVE | {"used"}, use_reference, _violated_init, use_update,
               _not_violated_verdict, "whenever the act is performed it uses the art"),
     Qualifier("mustUse", 1, ACTIVE | {"used"}, must_use_reference, must_use_init,
               must_use_update, must_use_verdict,
               "must and use joined: performed with the art, never with anything else"),
+    Qualifier("mustNotUse", 1, ACTIVE | {"used"}, must_not_use_reference, _violated_init,
+              must_not_use_update, _not_violated_verdict,
+              "the act is never performed using the art (other uses are allowed)"),
     Qualifier("at", 1, ACTIVE | {"at"}, at_reference, _violated_init, at_update,
               _not_violated_verdict, "whenever the act is performed the agent is at the art"),
     Qualifier("mustAt", 1, ACTIVE | {"at"}, must_at_reference, must_init, must_at_update,

@@ -7,16 +7,19 @@ A qualifier is everything normrl needs to know about one kind of norm:
   used to check that a domain provides them and that a grounding gives objects to its arts;
 * ``reference(prefix, triples) -> (fulfilled, violated)`` — its definition applied
   literally to a whole trajectory prefix, in plain Python (see :mod:`.reference`);
-* ``init(triples) -> summary``, ``update(summary, frame, triples) -> summary`` and
-  ``verdict(summary, triples) -> (fulfilled, violated, final)`` — the incremental
-  monitor: a fixed-size summary of the prefix, updated in O(1) per step with ``jnp``.
+* ``init(triples, xp) -> summary``, ``update(summary, frame, triples, xp) -> summary`` and
+  ``verdict(summary, triples, xp) -> (fulfilled, violated, final)`` — the incremental
+  monitor: a fixed-size summary of the prefix, updated in O(1) per step, written against
+  the array namespace ``xp`` (:mod:`.xp`), so one definition runs on NumPy and on JAX.
 
-Built-ins live in :mod:`.builtins`; users add their own with :func:`register_qualifier`.
+Built-ins live in :mod:`.builtins`; users add their own with :func:`register_qualifier`,
+which tries the monitor once on NumPy (:mod:`.trial`) and refuses one that cannot run there.
 Names are matched case-insensitively (the paper writes both ``mustUse`` and ``MustUse``).
 """
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -24,6 +27,8 @@ from typing import Any
 from normrl.errors import QualifierError
 
 KNOWN_CLASSES_FOR_TARGETS = frozenset({"used", "at"})
+MONITOR_ARGUMENTS = {"init": "triples, xp", "update": "summary, frame, triples, xp",
+                     "verdict": "summary, triples, xp"}
 
 
 @dataclass(frozen=True)
@@ -51,11 +56,27 @@ class Qualifier:
         for attribute in ("reference", "init", "update", "verdict"):
             if not callable(getattr(self, attribute)):
                 raise QualifierError(f"qualifier '{self.name}': {attribute} is not callable")
+        for attribute, arguments in MONITOR_ARGUMENTS.items():
+            _check_arguments(self.name, attribute, getattr(self, attribute), arguments)
 
     @property
     def reads_targets(self) -> bool:
         """Whether the third part of its triples matters (it reads ``used`` or ``at``)."""
         return bool(self.reads & KNOWN_CLASSES_FOR_TARGETS)
+
+
+def _check_arguments(name: str, attribute: str, function: Callable, arguments: str) -> None:
+    try:
+        signature = inspect.signature(function)
+    except (TypeError, ValueError):  # builtins without a signature: let the trial tell
+        return
+    try:
+        signature.bind(*arguments.split(", "))
+    except TypeError:
+        raise QualifierError(
+            f"qualifier '{name}': {attribute} must take ({arguments}), got "
+            f"{attribute}{signature}; the array namespace xp (xp.any, xp.zeros_like, ...) "
+            "replaces jax.numpy, so that the same monitor runs on NumPy and on JAX") from None
 
 
 _REGISTRY: dict[str, Qualifier] = {}
@@ -73,12 +94,16 @@ def _ensure_builtins() -> None:
 
 
 def register_qualifier(qualifier: Qualifier, *, replace: bool = False) -> Qualifier:
-    """Add a qualifier; refuses to shadow an existing name unless ``replace=True``."""
+    """Add a qualifier; refuses to shadow an existing name unless ``replace=True``, and one
+    whose monitor cannot run on the NumPy backend (the error names the function)."""
+    from normrl.semantics.trial import try_on_numpy
+
     _ensure_builtins()
     key = qualifier.name.lower()
     if key in _REGISTRY and not replace:
         raise QualifierError(f"a qualifier named '{_REGISTRY[key].name}' is already registered; "
                              "pass replace=True to override it")
+    try_on_numpy(qualifier)
     _REGISTRY[key] = qualifier
     return qualifier
 
