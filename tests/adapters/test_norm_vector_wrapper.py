@@ -32,10 +32,12 @@ def vector(mode: AutoresetMode, **kwargs) -> NormVectorWrapper:
     (AutoresetMode.NEXT_STEP, {"reward": "transitions", "terminate_on_adherence": False}),
     (AutoresetMode.DISABLED, {"reward": "restart_after_violation", "observe_norms": True}),
 ])
-def test_vector_wrapper_equals_single_wrappers(mode, kwargs):
-    vec = vector(mode, **kwargs)
-    singles = [NormWrapper(Corridor(max_steps=12), *setting_parts(), labeling=label, **kwargs)
-               for _ in range(N_ENVS)]
+@pytest.mark.parametrize("backend, single_backend", [("numpy", "jax"), ("jax", "numpy")])
+def test_vector_wrapper_equals_single_wrappers(mode, kwargs, backend, single_backend):
+    """Across backends too: the batched NumPy step against jitted single steps, and back."""
+    vec = vector(mode, backend=backend, **kwargs)
+    singles = [NormWrapper(Corridor(max_steps=12), *setting_parts(), labeling=label,
+                           backend=single_backend, **kwargs) for _ in range(N_ENVS)]
     obs, info = vec.reset(seed=5)
     for i, env in enumerate(singles):
         single_obs, single_info = env.reset(seed=5 + i)

@@ -12,6 +12,8 @@ gymnasium = pytest.importorskip("gymnasium")
 from normrl.adapters.norm_wrapper import LabelingError, NormWrapper
 from normrl.semantics.timeline import read_trajectory
 
+from gymnasium import spaces
+
 from .toy import ACTIONS, Corridor, label, setting_parts
 
 
@@ -104,23 +106,50 @@ def test_observe_norms_appends_one_hot_states():
     obs, info = env.reset(seed=1)
     assert env.observation_space.contains(obs)
     np.testing.assert_array_equal(obs[5:].reshape(3, 3), np.eye(3)[info["ns"]])
-    with pytest.raises(ValueError, match="1-D Box"):
+    with pytest.raises(ValueError, match="1-D Box or a Dict"):
         NormWrapper(gymnasium.make("FrozenLake-v1"), *setting_parts(), labeling=label,
                     observe_norms=True)
 
 
-@pytest.mark.parametrize("output, message", [
-    ({"active": [["robby", "pik"]]}, "unknown behavior \"pik\" in 'active' (did you mean 'pick'?)"),
-    ({"activ": [["robby", "pick"]]}, "unknown class 'activ'"),
-    ({"active": [["robby"]]}, "an atom of 'active' is [agent, behavior]"),
-    ([["robby", "pick"]], "expected a dict mapping classes to atoms, got list"),
-    ({"at": np.zeros((2, 2), bool)}, "class 'at' given as an array of shape (2, 2)"),
+def test_observe_norms_adds_a_norms_key_to_a_dict_observation():
+    class DictCorridor(gymnasium.ObservationWrapper):
+        def __init__(self, env):
+            super().__init__(env)
+            self.observation_space = spaces.Dict({"cell": env.observation_space,
+                                                  "t": spaces.Discrete(100)})
+
+        def observation(self, obs):
+            return {"cell": obs, "t": 0}
+
+    env = NormWrapper(DictCorridor(Corridor()), *setting_parts(), labeling=label,
+                      observe_norms=True)
+    assert set(env.observation_space.spaces) == {"cell", "t", "norms"}
+    obs, info = env.reset(seed=1)
+    assert env.observation_space.contains(obs)
+    np.testing.assert_array_equal(obs["norms"].reshape(3, 3), np.eye(3)[info["ns"]])
+    obs, *_ = env.step(2)
+    assert env.observation_space.contains(obs)
+
+
+ACTIVE_EXAMPLE, AT_EXAMPLE = '{"active": [["robby", "left"]]}', '{"at": [["robby", "battery"]]}'
+
+
+@pytest.mark.parametrize("output, message, example", [
+    ({"active": [["robby", "pik"]]}, "unknown behavior \"pik\" in 'active' (did you mean 'pick'?)",
+     ACTIVE_EXAMPLE),
+    ({"activ": [["robby", "pick"]]}, "unknown class 'activ'", ACTIVE_EXAMPLE),
+    ({"active": [["robby"]]}, "an atom of 'active' is [agent, behavior]", ACTIVE_EXAMPLE),
+    ([["robby", "pick"]], "expected a dict mapping classes to atoms, got list", ACTIVE_EXAMPLE),
+    ({"at": np.zeros((2, 2), bool)}, "class 'at' given as an array of shape (2, 2)", AT_EXAMPLE),
+    ({"active": [["robby", "pick"]], "at": [["robby"]]}, "an atom of 'at' is [agent, object]",
+     AT_EXAMPLE),
 ])
-def test_bad_labels_get_one_clear_error(output, message):
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_bad_labels_get_one_clear_error(output, message, example, backend):
     def bad_label(obs, action, info, env):
         return output
 
-    env = NormWrapper(Corridor(), *setting_parts(), labeling=bad_label)
+    env = NormWrapper(Corridor(), *setting_parts(), labeling=bad_label, backend=backend)
     env.reset(seed=0)
     with pytest.raises(LabelingError) as caught:
         env.step(0)
@@ -128,6 +157,32 @@ def test_bad_labels_get_one_clear_error(output, message):
     assert message in text
     assert "labeling function" in text and "bad_label" in text and "step 0 of episode 0" in text
     assert "normrl verify" in text and "active, used, at" in text
+    assert text.endswith(f"e.g. {example}")  # an example of the class that failed
+
+
+def test_an_atom_of_one_name_says_name():
+    from normrl.domain import parse_domain
+
+    inst, _, grounding = setting_parts()
+    domain = parse_domain(DOMAIN_WITH_A_ONE_NAME_CLASS)
+    env = NormWrapper(Corridor(), inst, domain, grounding,
+                      labeling=lambda o, a, i, e: {"alone": [["robby", "battery"]]})
+    env.reset(seed=0)
+    with pytest.raises(LabelingError) as caught:
+        env.step(0)
+    text = str(caught.value)
+    assert "an atom of 'alone' is [agent] (1 name), got" in text
+    assert 'e.g. {"alone": [["robby"]]}' in text
+
+
+DOMAIN_WITH_A_ONE_NAME_CLASS = """
+domain: corridor
+agents: [robby]
+behaviors: [left, right, pick, transfer]
+objects: [battery, register]
+can: {robby: [left, right, pick, transfer]}
+classes: {alone: [agent]}
+"""
 
 
 def test_setting_from_files_and_arrays(tmp_path):
@@ -147,10 +202,10 @@ def test_setting_from_files_and_arrays(tmp_path):
         NormWrapper(Corridor(), *paths, labeling=label, agent="bobby")
 
 
-def test_wrappers_of_one_setting_share_one_compilation():
-    envs = [wrapped(reward="transitions") for _ in range(3)]
-    advance = envs[0]._advance
-    assert all(env._advance is advance for env in envs)
+def test_jax_wrappers_of_one_setting_share_one_compilation():
+    envs = [wrapped(reward="transitions", backend="jax") for _ in range(3)]
+    advance = envs[0]._advance_jax
+    assert all(env._advance_jax is advance for env in envs)
     for env in envs:
         env.reset(seed=0)
         for t in range(10):

@@ -11,15 +11,16 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from normrl.adapters.norm_wrapper import (
+from normrl.adapters.norm_core import (
     NO_REWARD,
     LabelingError,
     NormCore,
     PathLike,
-    _compiled,
-    norm_observation_space,
+    compiled,
     resolve_setting,
 )
+from normrl.adapters.norm_wrapper import norm_observation_space, with_norms
+from normrl.semantics.automaton import stack_trees
 from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.semantics.timeline import write_trajectory
 from normrl.setting import Setting
@@ -29,7 +30,10 @@ BatchLabeling = Callable[[Any, Any, dict, gymnasium.vector.VectorEnv], Any]
 
 class NormVectorWrapper(gymnasium.vector.VectorWrapper):
     """:class:`NormWrapper` for a ``gymnasium.vector.VectorEnv``: one monitor state per
-    sub-environment, all stepped by one jitted, vmapped call.
+    sub-environment. On the NumPy backend (the default) the (state, frame) pairs not seen
+    before are stepped together by one batched NumPy call and the others are looked up; on
+    ``backend="jax"`` every step is one jitted, vmapped call (see docs/adapters.md for where
+    each is faster).
 
     ``labeling(obs, actions, infos, env)`` gets the batch and returns one atoms mapping per
     sub-environment (entries of sub-environments that are restarting this step are ignored);
@@ -44,7 +48,8 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
 
     ``record``: a path with an ``{env}`` field (and usually ``{episode}``): each
     sub-environment's episodes are written as ``normrl verify`` trajectories when they end,
-    as :class:`NormWrapper` writes its own (``{episode}`` counts per sub-environment).
+    as :class:`NormWrapper` writes its own (``{episode}`` numbers each sub-environment's
+    recorded episodes, those with at least one step, from 0).
     """
 
     def __init__(self, env: gymnasium.vector.VectorEnv, *parts: Any,
@@ -52,16 +57,13 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
                  reward: str = "adherence", terminate_on_adherence: bool | None = None,
                  terminate_on_violation: bool | None = None, observe_norms: bool = False,
                  record: PathLike | None = None, agent: str | None = None,
-                 reward_params: Any = None):
-        import jax
-        import jax.numpy as jnp
-
+                 reward_params: Any = None, backend: str = "numpy"):
         super().__init__(env)
         if (setting is None) == (not parts):
             raise TypeError("give the setting either as arguments after env or as setting=")
         resolved = setting if setting is not None else resolve_setting(*parts)
         self.core = core = NormCore(resolved, reward, agent, terminate_on_adherence,
-                                    terminate_on_violation, reward_params)
+                                    terminate_on_violation, reward_params, backend)
         Mode = gymnasium.vector.AutoresetMode
         mode = Mode(env.metadata.get("autoreset_mode", Mode.NEXT_STEP))
         if mode == Mode.SAME_STEP:
@@ -82,22 +84,32 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             self.observation_space = gymnasium.vector.utils.batch_space(
                 self.single_observation_space, self.num_envs)
         n = self.num_envs
-        self._initial = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n, *x.shape)),
-                                               core.initial)
-        self._advance = _compiled(core)[1]
-        self._state: Any = None
+        if backend == "numpy":
+            from normrl.semantics.automaton import Automaton
+
+            self._automaton = Automaton(core.advance, core.initial, batch_step=core.advance)
+        else:
+            import jax
+            import jax.numpy as jnp
+
+            self._initial = jax.tree_util.tree_map(
+                lambda x: jnp.broadcast_to(x, (n, *x.shape)), core.initial)
+            self._advance = compiled(core)[1]
+        self._state: Any = None  # NumPy: a node per sub-env; JAX: the batched device state
+        self._ns = np.zeros((n, core.num_norms), np.int8)
         self._restarting = np.zeros(n, bool)
         self._steps = np.zeros(n, np.int64)
         self._episodes = np.full(n, -1, np.int64)
+        self._recorded = np.zeros(n, np.int64)
         if record is not None and "{env" not in str(record):
             raise ValueError(f"record={str(record)!r} needs an {{env}} field (e.g. "
                              "'runs/env{env}-ep{episode:04d}.jsonl'): every sub-environment "
                              "records its own episodes")
-        self._frames: list[list[dict[str, np.ndarray]]] = [[] for _ in range(n)]
+        self._keys: list[list[Any]] = [[] for _ in range(n)]
         self.record = None if record is None else str(record)
 
     def record_path(self, env: int, episode: int) -> Path:
-        """Where episode ``episode`` of sub-environment ``env`` is recorded."""
+        """Where the ``episode``-th recorded episode of sub-environment ``env`` goes."""
         assert self.record is not None
         return Path(self.record.format(env=env, episode=episode))
 
@@ -105,32 +117,38 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         if getattr(self, "record", None) is None:  # also when __init__ refused the env
             return
         for i in np.flatnonzero(mask):
-            if self._frames[i]:
-                path = self.record_path(int(i), int(self._episodes[i]))
+            if self._keys[i]:
+                path = self.record_path(int(i), int(self._recorded[i]))
                 path.parent.mkdir(parents=True, exist_ok=True)
-                write_trajectory(path, self.core.domain, self._frames[i])
-                self._frames[i] = []
+                write_trajectory(path, self.core.domain, self.core.atoms.frames(self._keys[i]))
+                self._keys[i] = []
+                self._recorded[i] += 1
 
     def _restart(self, mask: np.ndarray) -> None:
-        import jax
-        import jax.numpy as jnp
-
-        if mask.all() or self._state is None:
+        core = self.core
+        if core.backend == "numpy":
+            if self._state is None:
+                self._state = [self._automaton.initial] * self.num_envs
+            for i in np.flatnonzero(mask):
+                self._state[i] = self._automaton.initial
+        elif mask.all() or self._state is None:
             self._state = self._initial
         else:
+            import jax
+            import jax.numpy as jnp
+
             m = jnp.asarray(mask)
             self._state = jax.tree_util.tree_map(
                 lambda init, now: jnp.where(m.reshape(-1, *([1] * (now.ndim - 1))), init, now),
                 self._initial, self._state)
+        self._ns[mask] = core.initial_ns
         self._steps[mask] = 0
         self._episodes[mask] += 1
 
     def _observation(self, obs: Any, ns: np.ndarray) -> Any:
         if not self.observe_norms:
             return obs
-        dtype = self.single_observation_space.dtype
-        flat = np.asarray(obs, dtype=dtype).reshape(self.num_envs, -1)
-        return np.concatenate([flat, self.core.one_hot(ns).astype(dtype)], axis=1)
+        return with_norms(self.single_observation_space, obs, self.core.one_hot(ns), batched=True)
 
     def _info(self, infos: dict, ns: np.ndarray, reward: np.ndarray) -> dict:
         return {**infos, "ns": ns, "cost": (ns == VIOLATED).sum(-1),
@@ -146,8 +164,41 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         self._restarting &= ~mask
         if hasattr(self.labeling, "reset"):
             self.labeling.reset(obs, infos, self.env, mask)
-        ns = np.asarray(self._state[1]).astype(np.int8)
+        ns = self._ns.copy()
         return self._observation(obs, ns), self._info(infos, ns, np.zeros(self.num_envs, np.float32))
+
+    def _keys_of(self, outputs: Any, live: np.ndarray) -> list[Any]:
+        core, keys = self.core, [None] * self.num_envs
+        for i in np.flatnonzero(live).tolist():
+            key = core.atoms.key(outputs[i])
+            if key is None:
+                key = core.key(self.labeling, outputs[i], int(self._steps[i]),
+                               int(self._episodes[i]))
+            keys[i] = key
+        return keys
+
+    def _advance_numpy(self, keys: list[Any], live: list[int]) -> np.ndarray:
+        nodes = self._state
+        frame = self.core.atoms.frame
+        edges = self._automaton.advance_many(
+            [nodes[i] for i in live], [keys[i] for i in live],
+            lambda missing: stack_trees([frame(keys[live[j]]) for j in missing]))
+        gained = np.zeros(self.num_envs, np.float32)
+        for i, (node, (ns, _, reward)) in zip(live, edges):
+            nodes[i] = node
+            self._ns[i] = ns
+            gained[i] = reward[self.core.agent]
+        return gained
+
+    def _advance_jax(self, keys: list[Any]) -> np.ndarray:
+        core = self.core
+        empty = core.domain.empty_frame()
+        frames = [empty if key is None else core.atoms.frame(key) for key in keys]
+        batch = {cls: np.stack([f[cls] for f in frames]) for cls in empty}
+        *state, out = self._advance(*self._state, batch)
+        self._state = tuple(state)
+        self._ns[:] = np.asarray(self._state[1]).astype(np.int8)
+        return np.asarray(out)[:, 2 * core.num_norms + core.agent].astype(np.float32)
 
     def step(self, actions: Any):
         if self._state is None:
@@ -158,29 +209,26 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         if len(outputs) != self.num_envs:
             raise LabelingError(f"the batch labeling function returned {len(outputs)} frames for "
                                 f"{self.num_envs} sub-environments")
-        empty = core.domain.empty_frame()
-        frames = [empty if restarting[i] else
-                  core.to_frame(self.labeling, outputs[i], int(self._steps[i]),
-                                int(self._episodes[i])) for i in range(self.num_envs)]
-        batch = {cls: np.stack([f[cls] for f in frames]) for cls in empty}
+        live = ~restarting
+        keys = self._keys_of(outputs, live)
         if self.record is not None:
-            for i in np.flatnonzero(~restarting):
-                self._frames[i].append(frames[i])
-        *state, out = self._advance(*self._state, batch)
-        self._state = tuple(state)
+            for i in np.flatnonzero(live):
+                self._keys[i].append(keys[i])
+        if core.backend == "numpy":
+            gained = self._advance_numpy(keys, np.flatnonzero(live).tolist())
+        else:
+            gained = self._advance_jax(keys)
         self._steps += 1
         if restarting.any():  # these sub-envs were reset by the env in this step
             self._restart(restarting)
             if hasattr(self.labeling, "reset"):
                 self.labeling.reset(obs, infos, self.env, restarting.copy())
-        n = core.num_norms
-        ns = np.asarray(self._state[1]).astype(np.int8)
-        gained = np.asarray(out)[:, 2 * n + core.agent]
+        ns = self._ns.copy()
         gained = np.where(restarting | (core.family == NO_REWARD), 0.0, gained).astype(np.float32)
         info = self._info(infos, ns, gained)
         terminated = np.asarray(terminated, bool) | (
-            ~restarting & ((core.end_on_adherence & info["adheres"])
-                           | (core.end_on_violation & (info["cost"] > 0))))
+            live & ((core.end_on_adherence & info["adheres"])
+                    | (core.end_on_violation & (info["cost"] > 0))))
         truncated = np.asarray(truncated, bool)
         self._flush(terminated | truncated)
         self._restarting = (terminated | truncated) if self.autoreset else np.zeros_like(restarting)

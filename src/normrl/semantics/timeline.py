@@ -119,7 +119,8 @@ def frame_from_atoms(domain: Domain, record: object, path: str = "<trajectory>",
         for atom in atoms:
             if not isinstance(atom, list) or len(atom) != len(signature):
                 raise fail(f"an atom of '{cls}' is [{', '.join(signature)}] "
-                           f"({len(signature)} names), got {json.dumps(atom)}")
+                           f"({len(signature)} name{'' if len(signature) == 1 else 's'}), got "
+                           f"{json.dumps(atom)}")
             index = []
             for kind, name in zip(signature, atom):
                 names = domain.names(kind)

@@ -1,0 +1,299 @@
+"""What :class:`~normrl.adapters.norm_wrapper.NormWrapper` and
+:class:`~normrl.adapters.norm_vector_wrapper.NormVectorWrapper` share: the setting, the
+monitor and norm reward on the chosen backend, and the labeling function's output read
+through precomputed index tables.
+
+On the NumPy backend (the default) one step is the qualifiers' and the reward family's own
+code run eagerly, memoised on (state, frame) (:mod:`normrl.semantics.automaton`): a repeated
+pair costs a dictionary lookup, an unseen one a few NumPy calls, and nothing compiles. On
+the JAX backend it is one jitted call (vmapped in the vector wrapper).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Hashable, Mapping
+from typing import Any
+
+import numpy as np
+
+from normrl.domain import ENTITY_KINDS, Domain
+from normrl.errors import TrajectoryError
+from normrl.grounding import Grounding, load_grounding
+from normrl.institution import Institution, load_institution
+from normrl.semantics.reference import FULFILLED, STATE_LETTERS, VIOLATED
+from normrl.semantics.timeline import frame_from_atoms
+from normrl.setting import Setting, load_setting
+
+NO_REWARD = "none"
+BACKENDS = ("numpy", "jax")
+PathLike = str | os.PathLike
+
+
+class LabelingError(TrajectoryError):
+    """A labeling function returned something that is not a frame of the domain."""
+
+
+def resolve_setting(*parts: Any) -> Setting:
+    """A Setting from a Setting, file paths (any split), or institution, domain, grounding."""
+    if len(parts) == 1 and isinstance(parts[0], Setting):
+        return parts[0]
+    if parts and all(isinstance(p, PathLike) for p in parts):
+        return load_setting(*parts)
+    if len(parts) != 3:
+        raise TypeError("expected a Setting, the paths of setting files, or an institution, a "
+                        f"domain and a grounding (objects or paths); got {len(parts)} arguments")
+    institution, domain, grounding = parts
+    if isinstance(institution, PathLike):
+        institution = load_institution(institution)
+    if isinstance(domain, PathLike):
+        from normrl.domain import load_domain
+
+        domain = load_domain(domain)
+    if isinstance(grounding, PathLike):
+        grounding = load_grounding(grounding)
+    elif isinstance(grounding, Mapping):
+        grounding = Grounding.from_dict(grounding)
+    for value, kind in ((institution, Institution), (domain, Domain), (grounding, Grounding)):
+        if not isinstance(value, kind):
+            raise TypeError(f"expected a {kind.__name__} or its file's path, got "
+                            f"{type(value).__name__}")
+    return Setting(institution, domain, grounding)
+
+
+def _preview(value: Any, limit: int = 200) -> str:
+    try:
+        text = json.dumps(value, default=lambda v: v.tolist() if hasattr(v, "tolist") else repr(v))
+    except (TypeError, ValueError):
+        text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+class AtomIndex:
+    """A labeling's atoms as a hashable key and back, without a name search per atom.
+
+    An atom's key is its flat position in the frame (one integer over all classes), found
+    through per-kind name tables and remembered per atom; a class given as a bool array
+    keys on its bytes and skips the lookup. ``key`` returns None for anything it cannot read,
+    so that the caller can report it (:meth:`NormCore.to_frame`)."""
+
+    def __init__(self, domain: Domain):
+        self.domain = domain
+        self._names = {k: {n: i for i, n in enumerate(domain.names(k))} for k in ENTITY_KINDS}
+        self._classes: dict[str, tuple[tuple[str, ...], tuple[int, ...], int]] = {}
+        offset = 0
+        for cls, signature in domain.classes.items():
+            shape = domain.shape(cls)
+            self._classes[cls] = (signature, shape, offset)
+            offset += int(np.prod(shape, dtype=np.int64))
+        self._atoms: dict[str, dict[tuple, int]] = {cls: {} for cls in domain.classes}
+        self._slots: dict[int, tuple[str, int]] = {}
+
+    def _position(self, cls: str, atom: tuple) -> int | None:
+        signature, shape, offset = self._classes[cls]
+        if len(atom) != len(signature):
+            return None
+        index = []
+        for kind, name in zip(signature, atom):
+            i = self._names[kind].get(name) if isinstance(name, str) else None
+            if i is None:
+                return None
+            index.append(i)
+        position = offset + int(np.ravel_multi_index(index, shape))
+        self._atoms[cls][atom] = position
+        self._slots[position] = (cls, position - offset)
+        return position
+
+    def key(self, atoms: Any) -> Hashable | None:
+        if not isinstance(atoms, Mapping):
+            return None
+        parts: list[Hashable] = []
+        for cls, values in atoms.items():
+            known = self._atoms.get(cls)
+            if known is None:
+                return None
+            if isinstance(values, np.ndarray):
+                if values.shape != self._classes[cls][1]:
+                    return None
+                parts.append((cls, values.astype(bool, copy=False).tobytes()))
+                continue
+            if not isinstance(values, (list, tuple)):
+                return None
+            for atom in values:
+                if type(atom) is not tuple:
+                    if not isinstance(atom, list):
+                        return None
+                    atom = tuple(atom)
+                position = known.get(atom)
+                if position is None:
+                    position = self._position(cls, atom)
+                    if position is None:
+                        return None
+                parts.append(position)
+        return frozenset(parts)
+
+    def frames(self, keys: list[Hashable]) -> list[dict[str, np.ndarray]]:
+        """The frames of a run of keys, each distinct one built once."""
+        built: dict[Hashable, dict[str, np.ndarray]] = {}
+        return [built[k] if k in built else built.setdefault(k, self.frame(k)) for k in keys]
+
+    def frame(self, key: Hashable) -> dict[str, np.ndarray]:
+        frame = self.domain.empty_frame()
+        for part in key:
+            if isinstance(part, tuple):
+                cls, raw = part
+                frame[cls] = np.frombuffer(raw, dtype=bool).reshape(frame[cls].shape).copy()
+            else:
+                cls, flat = self._slots[part]
+                frame[cls].reshape(-1)[flat] = True
+        return frame
+
+
+class NormCore:
+    """The setting, the monitor's program and masks, the reward parameters, the labeling
+    check and one step of monitor + norm reward on ``backend``."""
+
+    def __init__(self, setting: Setting, reward: str, agent: str | None,
+                 terminate_on_adherence: bool | None, terminate_on_violation: bool | None,
+                 reward_params: Any = None, backend: str = "numpy"):
+        from normrl.rewards import FAMILIES, RewardParams, reward_init
+        from normrl.semantics.monitor import Monitor
+
+        if reward != NO_REWARD and reward not in FAMILIES:
+            raise ValueError(f"unknown reward family '{reward}'; expected one of "
+                             f"{', '.join(FAMILIES)} or '{NO_REWARD}' (monitor only)")
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend '{backend}'; expected one of {', '.join(BACKENDS)}")
+        self.setting, self.domain, self.family, self.backend = setting, setting.domain, reward, backend
+        masks = setting.masks  # checks admissibility once, here
+        self.monitor = Monitor(setting.institution, backend=backend)
+        xp = self.xp = self.monitor.xp
+        self.num_norms = self.monitor.num_norms
+        family = "adherence" if reward == NO_REWARD else reward
+        if reward_params is None:
+            reward_params = RewardParams.for_family(family, self.num_norms, backend=backend)
+        self.params = RewardParams(*(xp.asarray(x) for x in reward_params))
+        self.norm_agents = self.monitor.norm_agents(masks)
+        role_agents = np.asarray(masks.role).any(axis=0)
+        self.role_agents = xp.asarray(role_agents)
+        self.initial_state = self.monitor.init(masks)
+        self.initial_carry = reward_init(self.initial_state.ns, xp)
+        self.initial_ns = np.asarray(self.initial_state.ns)
+        state = self.initial_state
+        self.initial = (state.summaries, state.ns, state.final, self.initial_carry)
+        self.atoms = AtomIndex(self.domain)
+        # semantics.md §5: every family ends at adherence, restart_after_violation also at v
+        shaped = reward != NO_REWARD
+        self.end_on_adherence = shaped if terminate_on_adherence is None else terminate_on_adherence
+        self.end_on_violation = (reward == "restart_after_violation"
+                                 if terminate_on_violation is None else terminate_on_violation)
+        if agent is None:
+            grounded = np.flatnonzero(role_agents)
+            self.agent = int(grounded[0]) if grounded.size else 0
+        elif agent in self.domain.agents:
+            self.agent = self.domain.agents.index(agent)
+        else:
+            raise ValueError(f"unknown agent '{agent}'; the domain '{self.domain.name}' has "
+                             f"{', '.join(self.domain.agents)}")
+        if backend == "numpy":
+            from normrl.semantics.automaton import Automaton
+
+            self.automaton = Automaton(self.advance, self.initial, batch_step=self.advance)
+
+    def advance(self, state: tuple, frame: Mapping[str, Any]) -> tuple[tuple, tuple]:
+        """One step of monitor and norm reward on the core's backend, written once: with a
+        leading batch axis on ``state`` and ``frame`` it steps a batch (NumPy)."""
+        from normrl.rewards import norm_reward
+        from normrl.semantics.monitor import MonitorState, step_state
+
+        summaries, ns, final, carry = state
+        after, ns_after, final_after = step_state(
+            self.monitor.program, MonitorState(self.initial_state.triples, summaries, ns, final),
+            frame, self.xp)
+        carry, reward, _ = norm_reward(self.params, carry, ns, ns_after, self.norm_agents,
+                                       self.role_agents, self.xp)
+        return (after.summaries, ns_after, final_after, carry), (ns_after, final_after, reward)
+
+    def key(self, labeling: Any, atoms: Any, step: int, episode: int) -> Hashable:
+        """The labeling's output as a frame key (:class:`AtomIndex`); one clear error if it is
+        not a frame of the domain."""
+        key = self.atoms.key(atoms)
+        if key is None:
+            self.to_frame(labeling, atoms, step, episode)  # raises the LabelingError
+            raise AssertionError(f"the atom index refused {_preview(atoms)}, which is a frame")
+        return key
+
+    def to_frame(self, labeling: Any, atoms: Any, step: int, episode: int) -> dict[str, np.ndarray]:
+        """The labeling function's output as a frame; one clear error if it is not one."""
+        name = getattr(labeling, "__qualname__", type(labeling).__name__)
+        failed = None
+        try:
+            if not isinstance(atoms, Mapping):
+                raise TrajectoryError(f"expected a dict mapping classes to atoms, got "
+                                      f"{type(atoms).__name__}")
+            frame = self.domain.empty_frame()
+            for failed, values in atoms.items():
+                frame.update({k: v for k, v in self._class_frame(failed, values).items()
+                              if k == failed})
+        except TrajectoryError as exc:
+            raise LabelingError(
+                f"labeling function {name} returned {_preview(atoms)} at step {step} of episode "
+                f"{episode}: {exc.message}. Expected one line of a `normrl verify` trajectory: a "
+                f"dict mapping a class of domain '{self.domain.name}' "
+                f"({', '.join(self.domain.classes)}) to a list of its true atoms, e.g. "
+                f"{json.dumps(self.example(failed))}") from None
+        return frame
+
+    def _class_frame(self, cls: Any, values: Any) -> dict[str, np.ndarray]:
+        if isinstance(values, np.ndarray):
+            frame = self.domain.empty_frame()
+            if cls not in frame or values.shape != frame[cls].shape:
+                raise TrajectoryError(f"class '{cls}' given as an array of shape "
+                                      f"{values.shape}; the domain's '{cls}' is "
+                                      f"{self.domain.shape(cls) if cls in frame else 'unknown'}")
+            frame[cls] = values.astype(bool)
+            return frame
+        if isinstance(values, (list, tuple)):
+            values = [list(a) if isinstance(a, tuple) else a for a in values]
+        return frame_from_atoms(self.domain, {cls: values}, path="", line=None)
+
+    def example(self, cls: Any = None) -> dict[str, list[list[str]]]:
+        """One true atom of ``cls`` (``active`` if it is not a class of the domain)."""
+        cls = cls if cls in self.domain.classes else "active"
+        return {cls: [[self.domain.names(kind)[0] for kind in self.domain.classes[cls]]]}
+
+    def one_hot(self, ns: np.ndarray) -> np.ndarray:
+        return np.eye(3, dtype=np.float32)[ns.astype(np.int64)].reshape(*ns.shape[:-1], -1)
+
+    def info(self, ns: np.ndarray, final: np.ndarray, norm_reward: Any) -> dict[str, Any]:
+        return {"ns": ns, "ns_letters": [STATE_LETTERS[s] for s in ns.tolist()],
+                "ns_final": final, "cost": int((ns == VIOLATED).sum()),
+                "adheres": bool((ns == FULFILLED).all()), "norm_reward": float(norm_reward)}
+
+
+def compiled(core: NormCore) -> tuple[Callable, Callable]:
+    """JAX backend: :meth:`NormCore.advance` jitted, single and vmapped, with the constants
+    (triple masks, reward parameters) baked in rather than passed, since each argument leaf
+    costs dispatch time on every step; the cache makes the copies of an environment in a
+    vector env compile once. Returns one array (ns, final, reward) instead of three."""
+    import jax
+    import jax.numpy as jnp
+
+    leaves = jax.tree_util.tree_leaves((core.initial_state.triples, core.params,
+                                        core.norm_agents, core.role_agents))
+    key = (core.monitor.program, tuple((np.asarray(x).tobytes(), np.shape(x)) for x in leaves))
+    if key in _COMPILED:
+        return _COMPILED[key]
+
+    def advance(summaries, ns, final, carry, frame):
+        state, (ns_after, final_after, reward) = core.advance((summaries, ns, final, carry), frame)
+        out = jnp.concatenate([ns_after.astype(jnp.float32), final_after.astype(jnp.float32),
+                               reward])
+        return (*state, out)
+
+    _COMPILED[key] = (jax.jit(advance), jax.jit(jax.vmap(advance)))
+    return _COMPILED[key]
+
+
+_COMPILED: dict[tuple, tuple[Callable, Callable]] = {}
