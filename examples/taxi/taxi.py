@@ -70,6 +70,47 @@ class TaxiLabeler:
         return atoms
 
 
+class BatchTaxiLabeler:
+    """:class:`TaxiLabeler` for a vector env of Taxis, in one vectorised pass: it decodes the
+    batch of observations (Taxi's state indices) with NumPy and returns each class as a bool
+    array ``[num_envs, *shape]``, which :class:`~normrl.adapters.NormVectorWrapper` reads
+    without looking atoms up by name."""
+
+    def __init__(self, num_envs: int, locs: Any = ((0, 0), (0, 4), (4, 0), (4, 3))) -> None:
+        self.locs = np.asarray(locs)
+        self.was = np.full(num_envs, IN_TAXI)
+
+    @staticmethod
+    def decode(states: np.ndarray) -> tuple[np.ndarray, ...]:
+        states = np.asarray(states, np.int64)
+        dest, states = states % 4, states // 4
+        passenger, states = states % 5, states // 5
+        return states // 5, states % 5, passenger, dest
+
+    def reset(self, obs: Any, infos: dict, env: Any, mask: np.ndarray) -> None:
+        self.was[mask] = self.decode(obs)[2][mask]
+
+    def __call__(self, obs: Any, actions: Any, infos: dict, env: Any) -> dict:
+        row, col, passenger, dest = self.decode(obs)
+        actions = np.asarray(actions)
+        cell = np.stack([row, col], axis=1)
+        carried = passenger == IN_TAXI
+        at_stand = (self.locs[np.minimum(passenger, 3)] == cell).all(axis=1) & ~carried
+        at_dest = (self.locs[dest] == cell).all(axis=1)
+        picked = (actions == ACTIONS.index("pickup")) & (self.was != IN_TAXI) & carried
+        dropped = (actions == ACTIONS.index("dropoff")) & (self.was == IN_TAXI) & ~carried
+        self.was = passenger
+        batch = len(actions)
+        active = np.zeros((batch, 1, len(ACTIONS)), bool)
+        active[np.arange(batch), 0, actions] = True
+        used = np.zeros((batch, 1, len(ACTIONS), 2), bool)  # objects: passenger, destination
+        used[:, 0, ACTIONS.index("pickup"), 0] = picked
+        used[:, 0, ACTIONS.index("dropoff"), 0] = dropped
+        at = np.stack([carried | at_stand, at_dest], axis=1)[:, None, :]
+        carries = np.stack([carried, np.zeros(batch, bool)], axis=1)[:, None, :]
+        return {"active": active, "used": used, "at": at, "carries": carries}
+
+
 class TaxiFeatures(gymnasium.ObservationWrapper, gymnasium.utils.RecordConstructorArgs):
     """Taxi's state index as a Box that ``observe_norms`` can extend: ``onehot`` over the 500
     states (a table, in effect), or ``factored`` one-hots of row, column, passenger location

@@ -133,3 +133,47 @@ def test_recording_needs_one_file_per_sub_environment(tmp_path):
     with pytest.raises(ValueError, match=r"\{env\}"):
         NormVectorWrapper(envs, *setting_parts(), labeling=batch_label, reward="none",
                           record=tmp_path / "ep{episode}.jsonl")
+
+
+def batch_label_arrays(obs, actions, infos, env):
+    """batch_label as one bool array per class for the whole batch (no atom lookup)."""
+    from .toy import ACTIONS, PLACES
+
+    batch = len(obs)
+    active = np.zeros((batch, 1, len(ACTIONS)), bool)
+    active[np.arange(batch), 0, np.asarray(actions)] = True
+    at = np.zeros((batch, 1, 2), bool)
+    used = np.zeros((batch, 1, len(ACTIONS), 2), bool)
+    for i, pos in enumerate(np.argmax(obs, axis=1).tolist()):
+        place = PLACES.get(pos)
+        if place is not None:
+            o = ("battery", "register").index(place)
+            at[i, 0, o] = True
+            if (ACTIONS[actions[i]], place) in (("pick", "battery"), ("transfer", "register")):
+                used[i, 0, actions[i], o] = True
+    return {"active": active, "at": at, "used": used}
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_batched_bool_array_labels_equal_atom_labels(backend):
+    kwargs = {"reward": "transitions", "terminate_on_adherence": False}
+    by_atoms = vector(AutoresetMode.NEXT_STEP, backend=backend, **kwargs)
+    envs = SyncVectorEnv([lambda: Corridor(max_steps=12) for _ in range(N_ENVS)])
+    by_arrays = NormVectorWrapper(envs, *setting_parts(), labeling=batch_label_arrays,
+                                  backend=backend, **kwargs)
+    by_atoms.reset(seed=3)
+    by_arrays.reset(seed=3)
+    rng = np.random.default_rng(3)
+    seen = set()
+    for _ in range(40):
+        actions = rng.integers(4, size=N_ENVS)
+        a, b = by_atoms.step(actions), by_arrays.step(actions)
+        np.testing.assert_array_equal(a[4]["ns"], b[4]["ns"])
+        np.testing.assert_array_equal(a[1], b[1])
+        seen |= set(a[4]["ns"].ravel().tolist())
+    assert seen == {0, 1, 2}
+    bad = NormVectorWrapper(SyncVectorEnv([Corridor] * 2), *setting_parts(), reward="none",
+                            labeling=lambda o, a, i, e: {"active": np.zeros((2, 4), bool)})
+    bad.reset(seed=0)
+    with pytest.raises(LabelingError, match=r"a batch of 2 frames of 'active' is \(2, 1, 4\)"):
+        bad.step(np.zeros(2, int))

@@ -95,3 +95,41 @@ def test_check_env_on_the_wrapped_taxi(taxi):
     env = taxi.make_env()
     assert env.observation_space.shape == (500 + 3 * 4,)
     check_env(env, skip_render_check=True)
+
+
+def test_batch_labeler_equals_the_per_env_labeler(taxi):
+    """BatchTaxiLabeler (bool arrays for a batch) gives each Taxi the atoms TaxiLabeler does."""
+    import numpy as np
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    envs = SyncVectorEnv([lambda: gymnasium.make(taxi.taxi_id()) for _ in range(6)],
+                         autoreset_mode=AutoresetMode.DISABLED)
+    batch, singles = taxi.BatchTaxiLabeler(6), [taxi.TaxiLabeler() for _ in range(6)]
+    obs, infos = envs.reset(seed=0)
+    everything = np.ones(6, bool)
+    batch.reset(obs, infos, envs, everything)
+    for i, e in enumerate(envs.envs):
+        singles[i].reset(obs[i], {}, e)
+    from normrl.adapters.norm_core import AtomIndex
+    from normrl.domain import load_domain
+
+    index = AtomIndex(load_domain(taxi.HERE / "taxi.domain.yaml"))
+    rng = np.random.default_rng(0)
+    used = 0
+    for _ in range(300):
+        actions = rng.integers(6, size=6)
+        obs, _, terminated, truncated, infos = envs.step(actions)
+        arrays = batch(obs, actions, infos, envs)
+        for i, e in enumerate(envs.envs):
+            expected = index.frame(index.key(singles[i](obs[i], actions[i], {}, e)))
+            got = index.frame(index.key({c: v[i] for c, v in arrays.items()}))
+            for cls in expected:
+                np.testing.assert_array_equal(got[cls], expected[cls], err_msg=cls)
+            used += int(expected["used"].any())
+        done = terminated | truncated
+        if done.any():
+            obs, infos = envs.reset(options={"reset_mask": done})
+            batch.reset(obs, infos, envs, done)
+            for i in np.flatnonzero(done):
+                singles[i].reset(obs[i], {}, envs.envs[i])
+    assert used > 0

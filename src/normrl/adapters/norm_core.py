@@ -109,29 +109,58 @@ class AtomIndex:
         if not isinstance(atoms, Mapping):
             return None
         parts: list[Hashable] = []
+        append = parts.append
         for cls, values in atoms.items():
             known = self._atoms.get(cls)
             if known is None:
                 return None
-            if isinstance(values, np.ndarray):
-                if values.shape != self._classes[cls][1]:
-                    return None
-                parts.append((cls, values.astype(bool, copy=False).tobytes()))
-                continue
-            if not isinstance(values, (list, tuple)):
-                return None
-            for atom in values:
-                if type(atom) is not tuple:
-                    if not isinstance(atom, list):
-                        return None
-                    atom = tuple(atom)
-                position = known.get(atom)
-                if position is None:
-                    position = self._position(cls, atom)
+            kind = type(values)
+            if kind is list or kind is tuple:
+                for atom in values:
+                    position = known.get(atom) if type(atom) is tuple else None
                     if position is None:
-                        return None
-                parts.append(position)
+                        position = self._lookup(cls, atom)
+                        if position is None:
+                            return None
+                    append(position)
+            elif isinstance(values, np.ndarray) and values.shape == self._classes[cls][1]:
+                append((cls, values.astype(bool, copy=False).tobytes()))
+            else:
+                return None
         return frozenset(parts)
+
+    def _lookup(self, cls: str, atom: Any) -> int | None:
+        if isinstance(atom, list):
+            atom = tuple(atom)
+        if not isinstance(atom, tuple):
+            return None
+        position = self._atoms[cls].get(atom)
+        return self._position(cls, atom) if position is None else position
+
+    def batch_keys(self, arrays: Mapping[str, Any], batch: int) -> list[bytes] | str:
+        """Keys of a batch given as ``class -> bool[batch, *shape]`` (a class left out is all
+        false), one vectorised pass; or what is wrong with it."""
+        columns = []
+        for cls, values in arrays.items():
+            if cls not in self._classes:
+                return f"unknown class '{cls}'; expected one of {', '.join(self._classes)}"
+            shape = self._classes[cls][1]
+            values = np.asarray(values)
+            if values.shape != (batch, *shape):
+                return (f"class '{cls}' given as an array of shape {values.shape}; a batch of "
+                        f"{batch} frames of '{cls}' is {(batch, *shape)}")
+        for cls, (_, shape, _) in self._classes.items():
+            values = arrays.get(cls)
+            columns.append(np.zeros((batch, int(np.prod(shape))), bool) if values is None
+                           else np.asarray(values, bool).reshape(batch, -1))
+        packed = np.packbits(np.concatenate(columns, axis=1), axis=1)
+        return packed.view(np.dtype((np.void, packed.shape[1]))).ravel().tolist()
+
+    def _frame_of_bytes(self, key: bytes) -> dict[str, np.ndarray]:
+        total = sum(int(np.prod(shape)) for _, shape, _ in self._classes.values())
+        bits = np.unpackbits(np.frombuffer(key, np.uint8))[:total].astype(bool)
+        return {cls: bits[offset:offset + int(np.prod(shape))].reshape(shape)
+                for cls, (_, shape, offset) in self._classes.items()}
 
     def frames(self, keys: list[Hashable]) -> list[dict[str, np.ndarray]]:
         """The frames of a run of keys, each distinct one built once."""
@@ -139,6 +168,8 @@ class AtomIndex:
         return [built[k] if k in built else built.setdefault(k, self.frame(k)) for k in keys]
 
     def frame(self, key: Hashable) -> dict[str, np.ndarray]:
+        if isinstance(key, bytes):
+            return self._frame_of_bytes(key)
         frame = self.domain.empty_frame()
         for part in key:
             if isinstance(part, tuple):
@@ -182,6 +213,7 @@ class NormCore:
         self.initial_ns = np.asarray(self.initial_state.ns)
         state = self.initial_state
         self.initial = (state.summaries, state.ns, state.final, self.initial_carry)
+        self.initial_info = self.info(self.initial_ns, np.zeros(self.num_norms, bool), 0.0)
         self.atoms = AtomIndex(self.domain)
         # semantics.md §5: every family ends at adherence, restart_after_violation also at v
         shaped = reward != NO_REWARD

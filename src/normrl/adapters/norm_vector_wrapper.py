@@ -4,7 +4,7 @@ sub-environment, all stepped by one jitted, vmapped call)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +36,9 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
     each is faster).
 
     ``labeling(obs, actions, infos, env)`` gets the batch and returns one atoms mapping per
-    sub-environment (entries of sub-environments that are restarting this step are ignored);
+    sub-environment, or one mapping of class to a bool array ``[num_envs, *class shape]`` for
+    the whole batch (read in one vectorised pass, no atom lookup); entries of
+    sub-environments that are restarting this step are ignored;
     a labeler with ``reset(obs, infos, env, mask)`` is told which sub-environments started an
     episode. ``info`` gets ``ns`` int8[num_envs, N], ``cost``, ``adheres``, ``norm_reward``.
 
@@ -87,7 +89,8 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         if backend == "numpy":
             from normrl.semantics.automaton import Automaton
 
-            self._automaton = Automaton(core.advance, core.initial, batch_step=core.advance)
+            self._automaton = Automaton(core.advance, core.initial, batch_step=core.advance,
+                                        finish=self._finish)
         else:
             import jax
             import jax.numpy as jnp
@@ -96,7 +99,9 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
                 lambda x: jnp.broadcast_to(x, (n, *x.shape)), core.initial)
             self._advance = compiled(core)[1]
         self._state: Any = None  # NumPy: a node per sub-env; JAX: the batched device state
-        self._ns = np.zeros((n, core.num_norms), np.int8)
+        self._rows = [core.initial_ns] * n  # each sub-env's ns after its last step
+        self._gains = [0.0] * n  # and the norm reward it gained there
+        self._ns = np.array(self._rows)
         self._restarting = np.zeros(n, bool)
         self._steps = np.zeros(n, np.int64)
         self._episodes = np.full(n, -1, np.int64)
@@ -141,7 +146,9 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             self._state = jax.tree_util.tree_map(
                 lambda init, now: jnp.where(m.reshape(-1, *([1] * (now.ndim - 1))), init, now),
                 self._initial, self._state)
-        self._ns[mask] = core.initial_ns
+        for i in np.flatnonzero(mask).tolist():
+            self._rows[i], self._gains[i] = core.initial_ns, 0.0
+        self._ns = np.array(self._rows)
         self._steps[mask] = 0
         self._episodes[mask] += 1
 
@@ -168,27 +175,39 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         return self._observation(obs, ns), self._info(infos, ns, np.zeros(self.num_envs, np.float32))
 
     def _keys_of(self, outputs: Any, live: np.ndarray) -> list[Any]:
-        core, keys = self.core, [None] * self.num_envs
+        core, keys, key_of = self.core, [None] * self.num_envs, self.core.atoms.key
         for i in np.flatnonzero(live).tolist():
-            key = core.atoms.key(outputs[i])
+            key = key_of(outputs[i])
             if key is None:
                 key = core.key(self.labeling, outputs[i], int(self._steps[i]),
                                int(self._episodes[i]))
             keys[i] = key
         return keys
 
+    def _finish(self, output: tuple) -> tuple[np.ndarray, float]:
+        ns, _, reward = output
+        return np.asarray(ns, np.int8), float(reward[self.core.agent])
+
     def _advance_numpy(self, keys: list[Any], live: list[int]) -> np.ndarray:
-        nodes = self._state
-        frame = self.core.atoms.frame
-        edges = self._automaton.advance_many(
-            [nodes[i] for i in live], [keys[i] for i in live],
-            lambda missing: stack_trees([frame(keys[live[j]]) for j in missing]))
-        gained = np.zeros(self.num_envs, np.float32)
-        for i, (node, (ns, _, reward)) in zip(live, edges):
-            nodes[i] = node
-            self._ns[i] = ns
-            gained[i] = reward[self.core.agent]
-        return gained
+        # the common case, a (state, frame) pair seen before, costs one dictionary lookup
+        nodes, rows, gains = self._state, self._rows, self._gains
+        missing = []
+        for i in live:
+            known = nodes[i].edges
+            edge = known.get(keys[i]) if known is not None else None
+            if edge is None:
+                missing.append(i)
+            else:
+                nodes[i], (rows[i], gains[i]) = edge
+        if missing:
+            frame = self.core.atoms.frame
+            edges = self._automaton.advance_many(
+                [nodes[i] for i in missing], [keys[i] for i in missing],
+                lambda unseen: stack_trees([frame(keys[missing[j]]) for j in unseen]))
+            for i, edge in zip(missing, edges):
+                nodes[i], (rows[i], gains[i]) = edge
+        self._ns = np.array(rows)
+        return np.array(gains, np.float32)
 
     def _advance_jax(self, keys: list[Any]) -> np.ndarray:
         core = self.core
@@ -197,7 +216,8 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         batch = {cls: np.stack([f[cls] for f in frames]) for cls in empty}
         *state, out = self._advance(*self._state, batch)
         self._state = tuple(state)
-        self._ns[:] = np.asarray(self._state[1]).astype(np.int8)
+        self._ns = np.asarray(self._state[1]).astype(np.int8)
+        self._rows = list(self._ns)
         return np.asarray(out)[:, 2 * core.num_norms + core.agent].astype(np.float32)
 
     def step(self, actions: Any):
@@ -206,11 +226,16 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         obs, reward, terminated, truncated, infos = self.env.step(actions)
         core, restarting = self.core, self._restarting
         outputs = self.labeling(obs, actions, infos, self.env)
-        if len(outputs) != self.num_envs:
+        live = ~restarting
+        if isinstance(outputs, Mapping):
+            keys = core.atoms.batch_keys(outputs, self.num_envs)
+            if isinstance(keys, str):
+                raise LabelingError(f"the batch labeling function returned {keys}")
+        elif len(outputs) != self.num_envs:
             raise LabelingError(f"the batch labeling function returned {len(outputs)} frames for "
                                 f"{self.num_envs} sub-environments")
-        live = ~restarting
-        keys = self._keys_of(outputs, live)
+        else:
+            keys = self._keys_of(outputs, live)
         if self.record is not None:
             for i in np.flatnonzero(live):
                 self._keys[i].append(keys[i])

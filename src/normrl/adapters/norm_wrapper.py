@@ -31,7 +31,6 @@ the key ``"norms"`` of a Dict observation.
 
 from __future__ import annotations
 
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -137,7 +136,8 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     def _advance_numpy(self, state: tuple, frame: dict) -> tuple[tuple, tuple]:
         # what info needs of a transition, computed once per distinct (state, frame)
         state, (ns, final, reward) = self.core.advance(state, frame)
-        ns, final = np.asarray(ns, np.int8), np.asarray(final, bool)
+        ns, final = np.array(ns, np.int8), np.array(final, bool)
+        ns.flags.writeable = final.flags.writeable = False  # shared by every step it recurs in
         gained = float(reward[self.core.agent]) if self.core.family != NO_REWARD else 0.0
         return state, (ns, final, gained, self.core.info(ns, final, gained))
 
@@ -156,7 +156,9 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         if hasattr(self.labeling, "reset"):
             self.labeling.reset(obs, info, self.env)
         ns = core.initial_ns.copy()
-        info = {**info, **core.info(ns, np.zeros(ns.shape, bool), 0.0)}
+        info = {**info, **core.initial_info}
+        info["ns"], info["ns_final"] = ns, core.initial_info["ns_final"].copy()
+        info["ns_letters"] = core.initial_info["ns_letters"].copy()
         return self._observation(obs, ns), info
 
     def step(self, action: Any):
@@ -170,9 +172,9 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             key = core.key(self.labeling, atoms, self._t, self.episode)
         if core.backend == "numpy":
             self._node, (ns, final, gained, static) = self._automaton.advance(
-                self._node, key, partial(core.atoms.frame, key))
-            info = {**info, **static, "ns": ns.copy(), "ns_final": final.copy(),
-                    "ns_letters": list(static["ns_letters"])}
+                self._node, key, core.atoms.frame)
+            info = {**info, **static}
+            info["ns_letters"] = static["ns_letters"].copy()
         else:
             *state, out = self._advance_jax(*self._node, core.atoms.frame(key))
             self._node = tuple(state)

@@ -69,12 +69,15 @@ class Automaton:
 
     ``batch_step``, if given, is the same function on states and frames stacked along a
     leading axis; :meth:`advance_many` then computes all unseen pairs in one call.
+    ``finish(output)``, if given, turns each step's output into what is remembered (what
+    the caller needs of it, computed once per edge).
     """
 
     def __init__(self, step: Callable[[Any, Any], tuple[Any, Any]], initial: Any,
                  batch_step: Callable[[Any, Any], tuple[Any, Any]] | None = None,
-                 limit: int = LIMIT):
+                 finish: Callable[[Any], Any] | None = None, limit: int = LIMIT):
         self._step, self._batch_step, self.limit = step, batch_step, limit
+        self._finish = finish or (lambda output: output)
         self._nodes: dict[bytes, Node] = {}
         self.initial = self._node(initial)
 
@@ -91,15 +94,17 @@ class Automaton:
     def size(self) -> int:
         return len(self._nodes)
 
-    def advance(self, node: Node, key: Hashable, frame: Callable[[], Any] | Any) -> tuple[Node, Any]:
-        """The node after ``frame`` (or a function making it, called only when unseen)."""
+    def advance(self, node: Node, key: Hashable,
+                make_frame: Callable[[Hashable], Any]) -> tuple[Node, Any]:
+        """(the node after the frame of ``key``, the step's output); ``make_frame(key)`` is
+        called only for a pair not seen before."""
         edges = node.edges
         if edges is not None:
             edge = edges.get(key)
             if edge is not None:
                 return edge
-        state, output = self._step(node.state, frame() if callable(frame) else frame)
-        edge = (self._node(state), output)
+        state, output = self._step(node.state, make_frame(key))
+        edge = (self._node(state), self._finish(output))
         if edges is not None:
             edges[key] = edge
         return edge
@@ -108,19 +113,20 @@ class Automaton:
                      frames: Callable[[list[int]], Any]) -> list[tuple[Node, Any]]:
         """:meth:`advance` for many nodes; ``frames(indices)`` gives the stacked frames of the
         unseen pairs, which one ``batch_step`` call computes."""
-        edges: list[Any] = [None] * len(nodes)
+        edges: list[Any] = []
         missing = []
         for i, (node, key) in enumerate(zip(nodes, keys)):
-            edge = node.edges.get(key) if node.edges is not None else None
+            known = node.edges
+            edge = known.get(key) if known is not None else None
             if edge is None:
                 missing.append(i)
-            else:
-                edges[i] = edge
+            edges.append(edge)
         if missing:
             states = stack_trees([nodes[i].state for i in missing])
             states, outputs = self._batch_step(states, frames(missing))
             for j, i in enumerate(missing):
-                edge = (self._node(index_tree(states, j)), index_tree(outputs, j))
+                edge = (self._node(index_tree(states, j)),
+                        self._finish(index_tree(outputs, j)))
                 edges[i] = edge
                 if nodes[i].edges is not None:
                     nodes[i].edges[keys[i]] = edge

@@ -229,7 +229,7 @@ class Monitor:
                                     np.asarray(run_length).tolist()):
             done = 0
             while done < length:
-                following, _ = automaton.advance(node, frame_id, frame_id)
+                following, _ = automaton.advance(node, frame_id, int)
                 # at a fixed point the rest of the run repeats the same state
                 repeat = length - done if following is node else 1
                 if following is last:
