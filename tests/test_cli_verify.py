@@ -252,3 +252,81 @@ def test_unknown_flag_from_the_shell():
     assert result.returncode == 2
     assert result.stdout == ""
     assert result.stderr == "normrl: error: unrecognized arguments: --jsn\n"
+
+
+# ---------------------------------------------------------------------------------------------
+# several trajectories: files, folders, globs; one line each, a summary, the worst exit status
+
+
+def several(tmp_path: Path, **named: list[dict]) -> dict[str, str]:
+    paths = {}
+    for name, steps in named.items():
+        path = tmp_path / f"{name}.jsonl"
+        path.write_text("".join(json.dumps(s) + "\n" for s in steps), encoding="utf-8")
+        paths[name] = str(path)
+    return paths
+
+
+def test_several_files_print_one_line_each_and_a_summary(tmp_path, capsys):
+    paths = several(tmp_path, late=[PAY_AT_REGISTER, PICK], idle=[FORWARD])
+    status, out = run(capsys, *STORE, ROBBY, paths["late"], paths["idle"])
+    lines = out.splitlines()
+    assert status == 1
+    assert lines[0] == f"{ROBBY}: adheres (42 steps)"
+    assert lines[1].startswith(f"{paths['late']}: does not adhere (2 steps): violated "
+                               f"{GET_BEFORE_PAY} at step 0")
+    assert lines[2].startswith(f"{paths['idle']}: does not adhere (1 step): neutral {GET}")
+    assert lines[3] == "3 trajectories: 1 adhere, 2 do not adhere, 0 bad input"
+
+
+def test_a_folder_and_a_glob(tmp_path, capsys):
+    several(tmp_path, a=[FORWARD], b=[FORWARD])
+    (tmp_path / "notes.txt").write_text("not a trajectory")
+    status, out = run(capsys, *STORE, str(tmp_path))
+    assert status == 1 and out.splitlines()[-1] == "2 trajectories: 0 adhere, 2 do not adhere, 0 bad input"
+    status, out = run(capsys, *STORE, str(tmp_path / "a*.jsonl"))
+    assert status == 1 and out.splitlines()[0].startswith(str(tmp_path / "a.jsonl"))
+    assert out.splitlines()[-1] == "1 trajectory: 0 adhere, 1 do not adhere, 0 bad input"
+
+
+def test_bad_input_among_several_is_one_line_and_exit_2(tmp_path, capsys):
+    paths = several(tmp_path, good=[PICK, PAY_AT_REGISTER], bad=[{"active": [["robby", "fly"]]}])
+    status, out = run(capsys, *STORE, ROBBY, paths["bad"], str(tmp_path / "none*.jsonl"),
+                      paths["good"])
+    lines = out.splitlines()
+    assert status == 2
+    assert lines[1].startswith(f"{paths['bad']}: error: {paths['bad']}:1:")
+    assert "unknown behavior \"fly\"" in lines[1]
+    assert lines[2] == f"{tmp_path / 'none*.jsonl'}: error: no file matches {tmp_path / 'none*.jsonl'}"
+    assert lines[3].startswith(f"{paths['good']}: does not adhere")
+    assert lines[-1] == "4 trajectories: 1 adhere, 1 do not adhere, 2 bad input"
+    status, out = run(capsys, *STORE, ROBBY, str(tmp_path / "empty-folder*"))
+    assert status == 2
+
+
+def test_several_as_json(tmp_path, capsys):
+    paths = several(tmp_path, idle=[FORWARD])
+    status, report = run_json(capsys, *STORE, ROBBY, paths["idle"])
+    assert status == 1
+    assert (report["adheres"], report["does_not_adhere"], report["bad_input"]) == (1, 1, 0)
+    assert [t["file"] for t in report["trajectories"]] == [ROBBY, paths["idle"]]
+    assert report["trajectories"][0]["steps"] == 42 and report["trajectories"][0]["adheres"]
+
+
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_both_backends_give_the_same_report(tmp_path, capsys, backend):
+    paths = several(tmp_path, late=[PAY_AT_REGISTER, PICK, FORWARD, PICK])
+    reports = {}
+    for b in ("numpy", backend):
+        status, reports[b] = run_json(capsys, "--backend", b, *STORE, ROBBY, paths["late"])
+        assert status == 1
+    assert reports["numpy"] == reports[backend]
+
+
+def test_verify_does_not_import_jax():
+    code = ("import sys\nfrom normrl.cli import main\n"
+            f"status = main(['verify', *{STORE!r}, {ROBBY!r}])\n"
+            "assert 'jax' not in sys.modules, 'JAX was imported'\nsys.exit(status)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120, check=False)
+    assert result.returncode == 0, result.stderr

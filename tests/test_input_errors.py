@@ -568,7 +568,7 @@ def test_cli_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
     assert result.stdout == ""
     assert result.stderr.splitlines() == [
         f"normrl: error: {files[0]}:6:5: unknown qualifier 'mustUze' (did you mean 'mustUse'?); "
-        "expected one of at, before, equals, must, mustAt, mustNot, mustUse, use"]
+        "expected one of at, before, equals, must, mustAt, mustNot, mustNotUse, mustUse, use"]
 
 
 def test_cli_error_after_a_progress_bar_starts_on_a_clean_line(tmp_path, capsys):

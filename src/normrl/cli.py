@@ -17,46 +17,121 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
 
 
+SETTING_SUFFIXES = (".yaml", ".yml")
+GLOB_CHARACTERS = "*?["
+
+
 def _add_verify(subparsers) -> None:
     verify = subparsers.add_parser(
-        "verify", help="check a recorded trajectory against an institution",
-        description="Offline verification of a recorded trajectory. Give the institution, "
+        "verify", help="check recorded trajectories against an institution",
+        description="Offline verification of recorded trajectories. Give the institution, "
                     "domain and grounding files (or one setting file holding all three), "
-                    "then the trajectory (JSON lines, one object per step). Exit status: "
-                    "0 adheres, 1 does not, 2 bad input.")
+                    "then one or more trajectories (JSON lines, one object per step): files, "
+                    "folders (every *.jsonl in them) or glob patterns. One trajectory prints "
+                    "its table; several print one line each and a summary. Exit status: "
+                    "0 every trajectory adheres, 1 some does not, 2 some input is bad.")
     verify.add_argument("files", nargs="+", metavar="FILE",
-                        help="INSTITUTION DOMAIN GROUNDING TRAJECTORY, or SETTING TRAJECTORY")
+                        help="INSTITUTION DOMAIN GROUNDING TRAJECTORY..., or SETTING "
+                             "TRAJECTORY...")
     verify.add_argument("--json", action="store_true", help="print the report as JSON")
     verify.add_argument("--finalise", "--finalize", action="store_true",
                         help="closed-world verdicts at the end: a norm still neutral is violated")
     verify.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar while reading (default: on a terminal, for big files)")
+    verify.add_argument("--backend", choices=("numpy", "jax"), default="numpy",
+                        help="the monitor's backend: numpy (default: nothing compiles) or jax "
+                             "(one compiled scan per length bucket; imports JAX)")
     verify.set_defaults(handler=_verify)
+
+
+def _split_verify_files(files: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(setting files, trajectory arguments): the leading YAML files are the setting; without
+    any (or with nothing after them) the last argument is the one trajectory."""
+    from pathlib import Path
+
+    count = 0
+    while (count < len(files) and Path(files[count]).suffix.lower() in SETTING_SUFFIXES
+           and not Path(files[count]).is_dir()):
+        count += 1
+    if count == 0 or count == len(files):
+        count = len(files) - 1
+    return list(files[:count]), list(files[count:])
+
+
+def _expand(argument: str) -> list[str] | NormrlError:
+    """The trajectory files an argument names: itself, a folder's *.jsonl, a glob's matches."""
+    import glob
+    from pathlib import Path
+
+    path = Path(argument)
+    if path.is_dir():
+        found = sorted(str(p) for p in path.glob("*.jsonl") if p.is_file())
+        return found or NormrlError(f"no trajectory (*.jsonl) in folder {argument}")
+    if not path.exists() and any(c in argument for c in GLOB_CHARACTERS):
+        found = sorted(p for p in glob.glob(argument, recursive=True) if Path(p).is_file())
+        return found or NormrlError(f"no file matches {argument}")
+    return [argument]
 
 
 def _verify(args) -> int:
     from normrl.semantics.timeline import read_trajectory
     from normrl.setting import load_setting
-    from normrl.verification import format_table, verify
+    from normrl.verification import format_table, summary_line, verify
 
     if len(args.files) < 2:
         raise NormrlError("expected INSTITUTION DOMAIN GROUNDING TRAJECTORY or SETTING "
                           f"TRAJECTORY, got {len(args.files)} file")
+    setting_files, arguments = _split_verify_files(args.files)
     try:
-        setting = load_setting(*args.files[:-1])
+        setting = load_setting(*setting_files)
     except NormrlError as exc:
         if exc.path is None:  # a section is missing: perhaps the trajectory was left out
-            raise NormrlError(f"{exc.message} (the last file, {args.files[-1]}, is read as the "
-                              "trajectory)") from None
+            which = (f"the last file, {arguments[0]}, is read as the trajectory"
+                     if len(arguments) == 1 else
+                     f"the files after the setting, {' '.join(arguments)}, are read as "
+                     "trajectories")
+            raise NormrlError(f"{exc.message} ({which})") from None
         raise
     setting.masks  # noqa: B018 - check admissibility before reading a long trajectory
-    timeline = read_trajectory(args.files[-1], setting.domain, progress=args.progress)
-    report = verify(setting, timeline, finalise=args.finalise)
+    expanded = [_expand(a) for a in arguments]
+    if len(arguments) == 1 and isinstance(expanded[0], list) and expanded[0] == arguments:
+        timeline = read_trajectory(arguments[0], setting.domain, progress=args.progress)
+        report = verify(setting, timeline, finalise=args.finalise, backend=args.backend)
+        print(json.dumps(report.to_json()) if args.json else format_table(report))
+        return EXIT_ADHERES if report.adheres else EXIT_DOES_NOT_ADHERE
+
+    results: list[dict] = []
+    counts = {"adheres": 0, "does_not_adhere": 0, "bad_input": 0}
+    for argument, files in zip(arguments, expanded):
+        if isinstance(files, NormrlError):
+            results.append({"file": argument, "error": str(files)})
+            continue
+        for path in files:
+            try:
+                timeline = read_trajectory(path, setting.domain, progress=args.progress)
+            except NormrlError as exc:
+                results.append({"file": path, "error": " ".join(str(exc).splitlines())})
+                continue
+            report = verify(setting, timeline, finalise=args.finalise, backend=args.backend)
+            results.append({"file": path, "report": report})
+    for result in results:
+        kind = ("bad_input" if "error" in result else
+                "adheres" if result["report"].adheres else "does_not_adhere")
+        counts[kind] += 1
+        if not args.json:
+            print(f"{result['file']}: error: {result['error']}" if "error" in result
+                  else summary_line(result["file"], result["report"]))
     if args.json:
-        print(json.dumps(report.to_json()))
+        print(json.dumps({"trajectories": [
+            {"file": r["file"], "error": r["error"]} if "error" in r
+            else {"file": r["file"], **r["report"].to_json()} for r in results], **counts}))
     else:
-        print(format_table(report))
-    return EXIT_ADHERES if report.adheres else EXIT_DOES_NOT_ADHERE
+        print(f"{len(results)} trajector{'y' if len(results) == 1 else 'ies'}: "
+              f"{counts['adheres']} adhere, {counts['does_not_adhere']} do not adhere, "
+              f"{counts['bad_input']} bad input")
+    if counts["bad_input"]:
+        return EXIT_BAD_INPUT
+    return EXIT_DOES_NOT_ADHERE if counts["does_not_adhere"] else EXIT_ADHERES
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -36,17 +36,24 @@ class VerifyReport:
                           for n in self.norms]}
 
 
-def verify(setting: Setting, timeline: Timeline, finalise: bool = False) -> VerifyReport:
+def verify(setting: Setting, timeline: Timeline, finalise: bool = False,
+           backend: str = "numpy") -> VerifyReport:
     """Norm states of the whole trajectory with the incremental monitor.
 
     ``finalise``: closed-world verdicts at the end, every norm still n becomes v.
+    ``backend``: ``"numpy"`` (nothing compiles; each run of identical frames costs its steps
+    until the monitor's state stops changing) or ``"jax"`` (one ``lax.scan``, compiled once
+    per power-of-two length bucket; JAX is imported only then).
     """
-    from normrl.semantics.monitor import Monitor  # JAX only when verifying
+    from normrl.semantics.monitor import Monitor
 
-    monitor = Monitor(setting.institution)
+    monitor = Monitor(setting.institution, backend=backend)
     masks = setting.masks
     steps = timeline.steps
-    if steps:
+    if steps and backend == "numpy":
+        ns, final = monitor.run_runs(masks, timeline.table, timeline.run_frame,
+                                     timeline.run_length)
+    elif steps:
         ns, final = monitor.run_indexed(masks, timeline.table, timeline.frame_ids())
         ns, final = np.asarray(ns), np.asarray(final)
     else:
@@ -76,6 +83,18 @@ def verify(setting: Setting, timeline: Timeline, finalise: bool = False) -> Veri
         reports.append(NormReport(str(norm), STATE_LETTERS[last], is_final, changes))
     adheres = all(r.state == STATE_LETTERS[FULFILLED] for r in reports)
     return VerifyReport(adheres, steps, reports)
+
+
+def summary_line(path: str, report: VerifyReport) -> str:
+    """One line for one of several trajectories: its verdict, length and violated norms."""
+    steps = f"{report.steps} step" + ("" if report.steps == 1 else "s")
+    if report.adheres:
+        return f"{path}: adheres ({steps})"
+    violated = [f"{n.norm} at step {n.since}" for n in report.norms if n.state == "v"]
+    neutral = [n.norm for n in report.norms if n.state == "n"]
+    parts = ([f"violated {'; '.join(violated)}"] if violated else []) + (
+        [f"neutral {'; '.join(neutral)}"] if neutral else [])
+    return f"{path}: does not adhere ({steps}): {', '.join(parts)}"
 
 
 def format_table(report: VerifyReport) -> str:
