@@ -1,11 +1,13 @@
-"""Monitor against reference on at least 10^6 random prefixes; prints the mismatch count.
+"""Monitor against reference on at least 10^6 random prefixes, on both backends (JAX and
+NumPy); prints the mismatch count of each.
 
     python benchmarks/property_mismatches.py [--prefixes 1000000] [--seed 0] [--json FILE]
+                                             [--backends jax numpy]
 
 Random institutions over every registered qualifier (the docs' neverAt included), random
 admissible groundings (1-3 agents, several behaviors and objects per act and art) and random
-trajectories of up to 50 steps, as in tests/semantics/test_property.py. Exit status 1 if
-any prefix disagrees.
+trajectories of up to 50 steps, as in tests/semantics/test_property.py. Every case runs on
+every backend named. Exit status 1 if any prefix disagrees on any backend.
 """
 
 from __future__ import annotations
@@ -38,6 +40,8 @@ def main() -> int:
     parser.add_argument("--max-norms", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, help="also write the figures to this file")
+    parser.add_argument("--backends", nargs="+", choices=("jax", "numpy"),
+                        default=["jax", "numpy"], help="the monitor's backends to check")
     args = parser.parse_args()
 
     register_example_qualifier()
@@ -45,13 +49,16 @@ def main() -> int:
     choose = NumpyChooser(np.random.default_rng(args.seed))
     prefixes = cases = norm_prefixes = 0
     problems: list[str] = []
+    by_backend = {b: 0 for b in args.backends}
     start = time.perf_counter()
     from tqdm import tqdm
 
     with tqdm(total=args.prefixes, unit="prefix", disable=None) as bar:
         while prefixes < args.prefixes:
             case = random_case(choose, qualifiers, max_norms=args.max_norms)
-            found = mismatches(case)
+            found = mismatches(case, backends=args.backends)  # the reference evaluated once
+            for backend in args.backends:
+                by_backend[backend] += any(f" {backend} monitor" in p for p in found)
             if found and len(problems) < 5:
                 problems.append("\n".join(found[:3]) + "\n" + case.describe())
             cases += 1
@@ -64,6 +71,7 @@ def main() -> int:
     count = sum(1 for p in problems if p == "")
     result = {"prefixes": prefixes, "norm_prefixes": norm_prefixes, "cases": cases,
               "qualifiers": sorted(q.name for q in qualifiers), "mismatching_cases": count,
+              "backends": args.backends, "mismatching_cases_by_backend": by_backend,
               "seconds": round(seconds, 1)}
     print(json.dumps(result, indent=2))
     for problem in problems:
