@@ -209,11 +209,15 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         self._ns = np.array(rows)
         return np.array(gains, np.float32)
 
-    def _advance_jax(self, keys: list[Any]) -> np.ndarray:
+    def _advance_jax(self, keys: list[Any], arrays: Mapping | None) -> np.ndarray:
         core = self.core
         empty = core.domain.empty_frame()
-        frames = [empty if key is None else core.atoms.frame(key) for key in keys]
-        batch = {cls: np.stack([f[cls] for f in frames]) for cls in empty}
+        if arrays is not None:  # the batch as the labeling gave it
+            batch = {cls: np.asarray(arrays[cls], bool) if cls in arrays
+                     else np.zeros((self.num_envs, *v.shape), bool) for cls, v in empty.items()}
+        else:
+            frames = [empty if key is None else core.atoms.frame(key) for key in keys]
+            batch = {cls: np.stack([f[cls] for f in frames]) for cls in empty}
         *state, out = self._advance(*self._state, batch)
         self._state = tuple(state)
         self._ns = np.asarray(self._state[1]).astype(np.int8)
@@ -242,7 +246,7 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         if core.backend == "numpy":
             gained = self._advance_numpy(keys, np.flatnonzero(live).tolist())
         else:
-            gained = self._advance_jax(keys)
+            gained = self._advance_jax(keys, outputs if isinstance(outputs, Mapping) else None)
         self._steps += 1
         if restarting.any():  # these sub-envs were reset by the env in this step
             self._restart(restarting)

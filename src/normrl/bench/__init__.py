@@ -7,6 +7,8 @@ Sections (each a function of this package, also behind the scripts in ``benchmar
   child process) and the ``before`` norm against reelay (:func:`~normrl.bench.monitor.versus_reelay`);
 * ``env``: env + monitor steps/s of the store, the factory yard and the market;
 * ``train``: PPO's paper and fast presets, IPPO in the market, the matmul roofline;
+* ``wrappers``: what NormWrapper and NormVectorWrapper add to a Gymnasium step, SB3 PPO on a
+  wrapped env against the raw one, ``normrl verify`` on a short file (:mod:`normrl.bench.wrappers`);
 * ``sb3``: Stable-Baselines3 PPO against the fast preset.
 
 :func:`run_bench` returns the figures as one JSON-ready dict; a section that cannot run (a
@@ -20,7 +22,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
-SECTIONS = ("monitor", "env", "train", "sb3")
+SECTIONS = ("monitor", "env", "train", "wrappers", "sb3")
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,12 @@ def _train(sizes: BenchSizes, log) -> dict[str, Any]:
     return train_section(sizes.quick, log=log)
 
 
+def _wrappers(sizes: BenchSizes, log) -> dict[str, Any]:
+    from normrl.bench.wrappers import wrappers_section
+
+    return wrappers_section(sizes.quick, log=log)
+
+
 def _sb3(sizes: BenchSizes, log) -> dict[str, Any]:
     from normrl.bench.sb3 import sb3_section
 
@@ -98,7 +106,7 @@ def _sb3(sizes: BenchSizes, log) -> dict[str, Any]:
 
 
 _RUNNERS: dict[str, Callable[[BenchSizes, Callable[[str], None]], dict[str, Any]]] = {
-    "monitor": _monitor, "env": _env, "train": _train, "sb3": _sb3}
+    "monitor": _monitor, "env": _env, "train": _train, "wrappers": _wrappers, "sb3": _sb3}
 
 
 def run_bench(sizes: BenchSizes = FULL, sections: Sequence[str] = SECTIONS,

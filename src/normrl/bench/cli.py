@@ -43,6 +43,21 @@ _ROWS = (
     Row("train", "paper_roofline_fraction", "paper preset / its precision's matmul roofline"),
     Row("train", "paper_roofline_env_steps_per_s", "paper preset ceiling at that roofline"),
     Row("train", "fast_roofline_env_steps_per_s", "fast preset ceiling at that roofline"),
+    Row("wrappers", "taxi_raw_steps_per_s", "Taxi raw steps/s (CPU time)"),
+    Row("wrappers", "taxi_wrapped_steps_per_s", "Taxi + NormWrapper steps/s (5 norms)"),
+    Row("wrappers", "taxi_overhead_us", "NormWrapper overhead µs/step, Taxi", 25.0, "max"),
+    Row("wrappers", "lake_raw_steps_per_s", "FrozenLake raw steps/s (CPU time)"),
+    Row("wrappers", "lake_wrapped_steps_per_s", "FrozenLake + NormWrapper steps/s"),
+    Row("wrappers", "lake_overhead_us", "NormWrapper overhead µs/step, FrozenLake", 25.0, "max"),
+    Row("wrappers", "taxi_jax_overhead_us", "  the same, backend=jax, Taxi"),
+    Row("wrappers", "vector64_overhead_us", "NormVectorWrapper µs/sub-env step, 64 Taxis", 5.0,
+        "max"),
+    Row("wrappers", "vector64_jax_overhead_us", "  the same, backend=jax"),
+    Row("wrappers", "sb3_wrapped_ratio", "SB3 PPO wrapped / raw Taxi env steps/s", 0.9, "min",
+        "sb3_skipped"),
+    Row("wrappers", "verify42_wall_s", "normrl verify, 42 steps, wall s", 0.6, "max"),
+    Row("wrappers", "verify42_cpu_s", "normrl verify, 42 steps, CPU s"),
+    Row("wrappers", "verify_imports_jax", "normrl verify imports JAX (1 yes, 0 no)", 0.0, "max"),
     Row("sb3", "env_steps_per_s", "SB3 PPO env steps/s"),
     Row("sb3", "ratio_fast_vs_sb3", "normrl fast / SB3 env steps/s", 30.0, "min"),
 )
@@ -55,8 +70,8 @@ def add_bench_parser(subparsers) -> None:
         "bench", help="measure normrl's speed on this machine, side by side with its peers",
         description="Every performance figure in one run: the monitor (norm updates/s, cost "
                     "per step against trajectory length, against reelay), the environments, "
-                    "PPO training (paper and fast presets, IPPO, the matmul roofline) and "
-                    "Stable-Baselines3. Sections whose optional packages are missing say so.")
+                    "PPO training (paper and fast presets, IPPO, the matmul roofline), "
+                    "the Gymnasium wrappers' overhead and Stable-Baselines3. Sections whose optional packages are missing say so.")
     bench.add_argument("--quick", action="store_true",
                        help="small sizes: a smoke run in under two minutes")
     bench.add_argument("--json", metavar="FILE", help="also write every figure to FILE (JSON)")

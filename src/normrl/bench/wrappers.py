@@ -247,23 +247,27 @@ def sb3_wrapped(steps: int, n_envs: int = 8) -> dict[str, Any]:
 
 
 def verify_wall(repeats: int) -> dict[str, Any]:
-    """``normrl verify`` on the 42-step example in a fresh interpreter: best wall time, and
-    whether JAX was imported."""
-    probe = ("import sys, runpy; sys.argv = ['normrl', 'verify', *sys.argv[1:]]\n"
-             "from normrl.cli import main\ncode = main(sys.argv[1:])\n"
+    """``normrl verify`` on the 42-step example in a fresh interpreter, as a user runs it:
+    best wall time and CPU time of the child, and whether JAX was imported."""
+    import resource
+
+    probe = ("import sys\nfrom normrl.cli import main\ncode = main(['verify', *sys.argv[1:]])\n"
              "print('jax imported:', 'jax' in sys.modules, file=sys.stderr)\nsys.exit(code)")
-    walls, jax_imported = [], None
+    walls, cpus = [], []
     for _ in range(repeats):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         done = subprocess.run([sys.executable, "-m", "normrl.cli", "verify", *VERIFY_FILES],
                               cwd=ROOT, capture_output=True, text=True)
         walls.append(time.perf_counter() - start)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
         if done.returncode not in (0, 1):
             raise RuntimeError(f"normrl verify failed: {done.stderr.strip()}")
-    check = subprocess.run([sys.executable, "-c", probe, *VERIFY_FILES[:3], VERIFY_FILES[3]],
-                           cwd=ROOT, capture_output=True, text=True)
-    jax_imported = "jax imported: True" in check.stderr
-    return {"wall_s": min(walls), "walls": walls, "jax_imported": jax_imported}
+    check = subprocess.run([sys.executable, "-c", probe, *VERIFY_FILES], cwd=ROOT,
+                           capture_output=True, text=True)
+    return {"wall_s": min(walls), "cpu_s": min(cpus), "walls": walls,
+            "jax_imported": "jax imported: True" in check.stderr}
 
 
 def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -308,8 +312,9 @@ def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) ->
     row = verify_wall(3 if quick else 5)
     details["verify"] = row
     figures["verify42_wall_s"] = row["wall_s"]
-    figures["verify_imports_jax"] = row["jax_imported"]
-    log(f"normrl verify, 42 steps: {row['wall_s']:.2f} s wall; JAX imported: "
-        f"{row['jax_imported']}")
+    figures["verify42_cpu_s"] = row["cpu_s"]
+    figures["verify_imports_jax"] = float(row["jax_imported"])
+    log(f"normrl verify, 42 steps: {row['wall_s']:.2f} s wall, {row['cpu_s']:.2f} s CPU; JAX "
+        f"imported: {row['jax_imported']}")
     figures["details"] = details
     return figures
