@@ -96,8 +96,8 @@ def _envs(name: str) -> tuple[Callable[[], Any], Callable[..., Any]]:
     else:
         setting = _setting(parse_domain(LAKE_DOMAIN), LAKE_GROUNDING)
         make, labeler = (lambda: gymnasium.make("FrozenLake-v1")), LakeLabeler
-    return make, lambda env, **kw: NormWrapper(env, setting, labeling=labeler(), reward=REWARD,
-                                               **kw)
+    return make, lambda env, **kw: NormWrapper(env, setting, labeling=labeler(),
+                                               **{"reward": REWARD, **kw})
 
 
 def _schedule(env, actions: np.ndarray, seed: int) -> np.ndarray:
@@ -221,8 +221,12 @@ def vector_overhead(num_envs: int, steps: int, rounds: int, backends=("numpy",),
     return out
 
 
-def sb3_wrapped(steps: int, n_envs: int = 8) -> dict[str, Any]:
-    """SB3 PPO env steps/s on Taxi (one-hot states) raw and under NormWrapper, same PPO."""
+def sb3_wrapped(steps: int, n_envs: int = 8,
+                rewards: tuple[str, ...] = ("stop_after_violation", REWARD)) -> dict[str, Any]:
+    """SB3 PPO env steps/s on Taxi (one-hot states) raw and under NormWrapper with each of
+    ``rewards``, the same PPO. ``stop_after_violation`` leaves the episodes as long as Taxi's
+    own (until adherence); ``restart_after_violation`` ends them at the first violation, so
+    the wrapped run also pays for many more of Taxi's resets."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -241,9 +245,11 @@ def sb3_wrapped(steps: int, n_envs: int = 8) -> dict[str, Any]:
         return (model.num_timesteps - 256 * n_envs) / (time.perf_counter() - start)
 
     raw = run(lambda: taxi.TaxiFeatures(make()))
-    wrapped = run(lambda: wrap(taxi.TaxiFeatures(make())))
-    return {"raw_env_steps_per_s": raw, "wrapped_env_steps_per_s": wrapped,
-            "ratio": wrapped / raw, "n_envs": n_envs}
+    out: dict[str, Any] = {"raw_env_steps_per_s": raw, "n_envs": n_envs, "steps": steps}
+    for reward in rewards:
+        wrapped = run(lambda: wrap(taxi.TaxiFeatures(make()), reward=reward))
+        out[reward] = {"wrapped_env_steps_per_s": wrapped, "ratio": wrapped / raw}
+    return out
 
 
 def verify_wall(repeats: int) -> dict[str, Any]:
@@ -306,9 +312,11 @@ def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) ->
     else:
         row = sb3_wrapped(4096 if quick else 30_000)
         details["sb3"] = row
-        figures["sb3_wrapped_ratio"] = row["ratio"]
-        log(f"SB3 PPO on Taxi: raw {row['raw_env_steps_per_s']:,.0f}, wrapped "
-            f"{row['wrapped_env_steps_per_s']:,.0f} env steps/s ({row['ratio']:.1%})")
+        figures["sb3_wrapped_ratio"] = row["stop_after_violation"]["ratio"]
+        figures["sb3_restart_ratio"] = row[REWARD]["ratio"]
+        log(f"SB3 PPO on Taxi: raw {row['raw_env_steps_per_s']:,.0f} env steps/s; wrapped, "
+            + ", ".join(f"{r} {row[r]['wrapped_env_steps_per_s']:,.0f} ({row[r]['ratio']:.1%})"
+                        for r in ("stop_after_violation", REWARD)))
     row = verify_wall(3 if quick else 5)
     details["verify"] = row
     figures["verify42_wall_s"] = row["wall_s"]
