@@ -108,3 +108,24 @@ def test_batched_numpy_step_equals_vmapped_jax(never_at, seed):
         jax_state, jax_ns, jax_final = jax_step(jax_state, stacked)
         assert np.array_equal(ns, np.asarray(jax_ns)), t
         assert np.array_equal(final, np.asarray(jax_final)), t
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_runs_of_identical_frames_on_numpy_equal_the_jax_scan(never_at, seed):
+    """NumPy's run_runs skips the rest of a run once the state stops changing; the JAX scan
+    steps every step of it (padded to a bucket)."""
+    from normrl.semantics.timeline import Timeline
+    from normrl.testing import NumpyChooser
+
+    case = random_case(NumpyChooser(np.random.default_rng(seed)),
+                       list(registered_qualifiers().values()), max_norms=4, max_steps=10)
+    rng = np.random.default_rng(seed)
+    frames = [f for f in case.frames for _ in range(int(rng.integers(1, 40)))]
+    timeline = Timeline.from_frames(case.domain, frames)
+    masks = case.grounding.masks(case.institution, case.domain)
+    ns, final = Monitor(case.institution, backend="numpy").run_runs(
+        masks, timeline.table, timeline.run_frame, timeline.run_length)
+    jax_ns, jax_final = Monitor(case.institution).run_indexed(masks, timeline.table,
+                                                              timeline.frame_ids())
+    assert ns.shape == (len(frames), len(case.institution.norms))
+    assert np.array_equal(ns, np.asarray(jax_ns)) and np.array_equal(final, np.asarray(jax_final))

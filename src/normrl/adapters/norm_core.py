@@ -251,9 +251,9 @@ class NormCore:
         """The labeling's output as a frame key (:class:`AtomIndex`); one clear error if it is
         not a frame of the domain."""
         key = self.atoms.key(atoms)
-        if key is None:
-            self.to_frame(labeling, atoms, step, episode)  # raises the LabelingError
-            raise AssertionError(f"the atom index refused {_preview(atoms)}, which is a frame")
+        if key is None:  # the full check: a LabelingError, or a frame in a form the index skips
+            frame = self.to_frame(labeling, atoms, step, episode)
+            key = frozenset((cls, values.tobytes()) for cls, values in frame.items())
         return key
 
     def to_frame(self, labeling: Any, atoms: Any, step: int, episode: int) -> dict[str, np.ndarray]:
@@ -266,8 +266,7 @@ class NormCore:
                                       f"{type(atoms).__name__}")
             frame = self.domain.empty_frame()
             for failed, values in atoms.items():
-                frame.update({k: v for k, v in self._class_frame(failed, values).items()
-                              if k == failed})
+                frame[failed] = self._class_frame(failed, values)[failed]
         except TrajectoryError as exc:
             raise LabelingError(
                 f"labeling function {name} returned {_preview(atoms)} at step {step} of episode "
