@@ -146,9 +146,12 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             self._state = jax.tree_util.tree_map(
                 lambda init, now: jnp.where(m.reshape(-1, *([1] * (now.ndim - 1))), init, now),
                 self._initial, self._state)
-        for i in np.flatnonzero(mask).tolist():
-            self._rows[i], self._gains[i] = core.initial_ns, 0.0
-        self._ns = np.array(self._rows)
+        if core.backend == "numpy":
+            for i in np.flatnonzero(mask).tolist():
+                self._rows[i], self._gains[i] = core.initial_ns, 0.0
+            self._ns = np.array(self._rows)
+        else:
+            self._ns[mask] = core.initial_ns
         self._steps[mask] = 0
         self._episodes[mask] += 1
 
@@ -220,8 +223,7 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             batch = {cls: np.stack([f[cls] for f in frames]) for cls in empty}
         *state, out = self._advance(*self._state, batch)
         self._state = tuple(state)
-        self._ns = np.asarray(self._state[1]).astype(np.int8)
-        self._rows = list(self._ns)
+        self._ns = np.array(self._state[1], dtype=np.int8)
         return np.asarray(out)[:, 2 * core.num_norms + core.agent].astype(np.float32)
 
     def step(self, actions: Any):

@@ -2,11 +2,12 @@
 :class:`~normrl.adapters.norm_vector_wrapper.NormVectorWrapper` add to a Gymnasium step,
 SB3 PPO on a wrapped environment against the raw one, and ``normrl verify`` on a short file.
 
-Each overhead is (wrapped − raw) time per step, both loops timed in alternation in this
-process with the same pre-drawn actions, the same seeds and the same resets (the wrapped
-environment also ends episodes at a violation, so it resets more often; that is counted
-in its time). The institution is the 5-norm Store (``institutions/store.yaml``) with
-``restart_after_violation``, grounded into Taxi and into FrozenLake.
+Each overhead is (wrapped − raw) CPU time per step, both loops timed in alternation in this
+process with the same pre-drawn actions and seeds. The wrapped environment ends episodes at a
+violation, so the raw loop replays its resets: both do the same environment work, and the
+difference is what the wrapper adds (labeling function included). The institution is the
+5-norm Store (``institutions/store.yaml``) with ``restart_after_violation``, grounded into
+Taxi and into FrozenLake.
 """
 
 from __future__ import annotations
@@ -221,12 +222,13 @@ def vector_overhead(num_envs: int, steps: int, rounds: int, backends=("numpy",),
     return out
 
 
-def sb3_wrapped(steps: int, n_envs: int = 8,
+def sb3_wrapped(steps: int, n_envs: int = 8, rounds: int = 2,
                 rewards: tuple[str, ...] = ("stop_after_violation", REWARD)) -> dict[str, Any]:
     """SB3 PPO env steps/s on Taxi (one-hot states) raw and under NormWrapper with each of
     ``rewards``, the same PPO. ``stop_after_violation`` leaves the episodes as long as Taxi's
     own (until adherence); ``restart_after_violation`` ends them at the first violation, so
-    the wrapped run also pays for many more of Taxi's resets."""
+    the wrapped run also pays for many more of Taxi's resets. CPU time of this process (PPO
+    on one torch thread), best of ``rounds`` alternating runs."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -240,15 +242,21 @@ def sb3_wrapped(steps: int, n_envs: int = 8,
         model = PPO("MlpPolicy", vec, n_steps=256, batch_size=512, n_epochs=4, seed=0,
                     policy_kwargs={"net_arch": [64, 64]}, verbose=0)
         model.learn(total_timesteps=256 * n_envs)  # warm-up rollout and update
-        start = time.perf_counter()
+        start = clock()
         model.learn(total_timesteps=steps, reset_num_timesteps=False)
-        return (model.num_timesteps - 256 * n_envs) / (time.perf_counter() - start)
+        return (model.num_timesteps - 256 * n_envs) / (clock() - start)
 
-    raw = run(lambda: taxi.TaxiFeatures(make()))
-    out: dict[str, Any] = {"raw_env_steps_per_s": raw, "n_envs": n_envs, "steps": steps}
+    factories = {"raw": lambda: taxi.TaxiFeatures(make()),
+                 **{r: (lambda r=r: wrap(taxi.TaxiFeatures(make()), reward=r)) for r in rewards}}
+    best = {k: 0.0 for k in factories}
+    for _ in range(rounds):  # alternating, best of each: the machine's load varies
+        for k, factory in factories.items():
+            best[k] = max(best[k], run(factory))
+    out: dict[str, Any] = {"raw_env_steps_per_s": best["raw"], "n_envs": n_envs,
+                           "steps": steps, "rounds": rounds}
     for reward in rewards:
-        wrapped = run(lambda: wrap(taxi.TaxiFeatures(make()), reward=reward))
-        out[reward] = {"wrapped_env_steps_per_s": wrapped, "ratio": wrapped / raw}
+        out[reward] = {"wrapped_env_steps_per_s": best[reward],
+                       "ratio": best[reward] / best["raw"]}
     return out
 
 
@@ -310,7 +318,7 @@ def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) ->
     except ImportError:
         figures["sb3_skipped"] = 'Stable-Baselines3 is not installed (pip install "normrl[sb3]")'
     else:
-        row = sb3_wrapped(4096 if quick else 30_000)
+        row = sb3_wrapped(4096 if quick else 20_000, rounds=1 if quick else 2)
         details["sb3"] = row
         figures["sb3_wrapped_ratio"] = row["stop_after_violation"]["ratio"]
         figures["sb3_restart_ratio"] = row[REWARD]["ratio"]
