@@ -196,7 +196,8 @@ class NormCore:
                              f"{', '.join(FAMILIES)} or '{NO_REWARD}' (monitor only)")
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend '{backend}'; expected one of {', '.join(BACKENDS)}")
-        self.setting, self.domain, self.family, self.backend = setting, setting.domain, reward, backend
+        self.setting, self.domain, self.family = setting, setting.domain, reward
+        self.backend = backend
         masks = setting.masks  # checks admissibility once, here
         self.monitor = Monitor(setting.institution, backend=backend)
         xp = self.xp = self.monitor.xp

@@ -175,7 +175,8 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         if hasattr(self.labeling, "reset"):
             self.labeling.reset(obs, infos, self.env, mask)
         ns = self._ns.copy()
-        return self._observation(obs, ns), self._info(infos, ns, np.zeros(self.num_envs, np.float32))
+        no_reward = np.zeros(self.num_envs, np.float32)
+        return self._observation(obs, ns), self._info(infos, ns, no_reward)
 
     def _keys_of(self, outputs: Any, live: np.ndarray) -> list[Any]:
         core, keys, key_of = self.core, [None] * self.num_envs, self.core.atoms.key

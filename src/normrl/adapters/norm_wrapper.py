@@ -47,7 +47,6 @@ from normrl.adapters.norm_core import (
     resolve_setting,
 )
 from normrl.errors import NormrlError
-from normrl.semantics.reference import STATE_LETTERS
 from normrl.semantics.timeline import write_trajectory
 from normrl.setting import Setting
 
