@@ -96,3 +96,25 @@ def monitor_cache_size() -> int:
     from normrl.semantics import monitor as monitor_module
 
     return monitor_module._jax_runners()[0]._cache_size()
+
+
+def test_jax_verify_compiles_once_per_length_bucket(setting):
+    """Trajectories of different lengths and distinct frames in one power-of-two bucket share
+    one compilation."""
+    from normrl.semantics import monitor as monitor_module
+    from normrl.semantics.timeline import Timeline
+
+    monitor = Monitor(setting.institution)
+    frames = [{cls: v[0, 0] for cls, v in _random_frames(setting.domain, 1, 1, seed=s).items()}
+              for s in range(12)]
+    runner = monitor_module._jax_runners()[1]
+    lengths = (5, 17, 40, 64)
+    # lengths and numbers of distinct frames both vary within their buckets
+    timelines = [Timeline.from_frames(setting.domain, [frames[t % (3 + i)] for t in range(n)])
+                 for i, n in enumerate(lengths)]
+    monitor.run_indexed(setting.masks, timelines[0].table, timelines[0].frame_ids())
+    before = runner._cache_size()
+    for timeline in timelines[1:]:
+        ns, _ = monitor.run_indexed(setting.masks, timeline.table, timeline.frame_ids())
+        assert ns.shape[0] == timeline.steps
+    assert runner._cache_size() == before

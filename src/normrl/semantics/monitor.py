@@ -191,8 +191,9 @@ class Monitor:
 
     def run_indexed(self, masks: GroundingMasks, table: Frame, frame_ids) -> tuple[Any, Any]:
         """As :meth:`run` for a trajectory stored as distinct frames ``table[U, ...]`` and the
-        frame id of each step. On JAX the length is padded to :func:`bucket` (a causal scan:
-        the padding cannot change the steps before it); on NumPy nothing compiles and each
+        frame id of each step. On JAX the length and the table are padded to :func:`bucket`
+        sizes (a causal scan: padding cannot change the steps before it), so that trajectories
+        of many lengths share a compilation; on NumPy nothing compiles and each
         (state, frame) pair is computed once (:mod:`.automaton`)."""
         frame_ids = np.asarray(frame_ids, dtype=np.int32)
         if self.backend == "jax":
@@ -201,8 +202,12 @@ class Monitor:
             steps = len(frame_ids)
             padded = np.zeros(bucket(steps), np.int32)
             padded[:steps] = frame_ids
-            ns, final = _jax_runners()[1](self.program, self._traced_index(), masks,
-                                          dict(table), jnp.asarray(padded))
+            rows = {cls: np.asarray(v) for cls, v in table.items()}
+            size = bucket(max((len(v) for v in rows.values()), default=1))  # distinct frames too
+            rows = {cls: np.concatenate([v, np.zeros((size - len(v), *v.shape[1:]), v.dtype)])
+                    for cls, v in rows.items()}
+            ns, final = _jax_runners()[1](self.program, self._traced_index(), masks, rows,
+                                          jnp.asarray(padded))
             return ns[:steps], final[:steps]
         starts = np.flatnonzero(np.diff(frame_ids, prepend=-1)) if len(frame_ids) else []
         lengths = np.diff(np.append(starts, len(frame_ids)))
