@@ -7,13 +7,15 @@ start mark, which the loaders turn into ``file:line:col`` in their errors.
 
 from __future__ import annotations
 
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from normrl.errors import NormrlError
+from normrl.errors import NormrlError, did_you_mean, expected_one_of
 
 
 @dataclass(frozen=True)
@@ -83,41 +85,112 @@ def _source_index(value: str, source: str, start: int, offset: int) -> int | Non
     return last_source + (offset - last_value)
 
 
-def _convert(node: yaml.Node, path: str, text: str, error_cls: type[NormrlError]) -> Located:
-    line, column = node.start_mark.line + 1, node.start_mark.column + 1
-    if isinstance(node, yaml.ScalarNode):
-        value = node.value
-        quoted = node.style in ("'", '"')
-        if not quoted and node.tag == "tag:yaml.org,2002:null":
-            value = None
-        source = text[node.start_mark.index:node.end_mark.index]
-        return Located(value, path, line, column, quoted, source, node.style)
-    style = "flow" if getattr(node, "flow_style", False) else None
-    if isinstance(node, yaml.SequenceNode):
-        return Located([_convert(item, path, text, error_cls) for item in node.value], path, line,
-                       column, style=style)
-    if isinstance(node, yaml.MappingNode):
-        mapping: dict[str, tuple[Located, Located]] = {}
-        for key_node, value_node in node.value:
-            key = _convert(key_node, path, text, error_cls)
-            if not isinstance(key.value, str):
-                raise key.error(error_cls, "expected a plain name as a mapping key")
-            if key.value in mapping:
-                first = mapping[key.value][0]
+# Limits that keep any file cheap to load: a setting file is a few levels deep and a few
+# hundred nodes, so these leave room for big domains while a hostile file stops early.
+MAX_DEPTH = 64
+MAX_NODES = 50_000
+MAX_BYTES = 4 * 2**20
+
+
+# PyYAML's own parser words its errors best but parses about 15x slower than libyaml's:
+# it reads files up to this size, libyaml (where installed) the bigger ones
+PURE_PYTHON_BYTES = 32 * 2**10
+
+
+def _parser_class(size: int) -> type:
+    if size <= PURE_PYTHON_BYTES:
+        return yaml.SafeLoader
+    return getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+_NULL = yaml.resolver.Resolver()
+
+
+def _is_null(event: yaml.ScalarEvent) -> bool:
+    return event.implicit[0] and _NULL.resolve(yaml.ScalarNode, event.value,
+                                               event.implicit) == "tag:yaml.org,2002:null"
+
+
+def _build(text: str, path: str, error_cls: type[NormrlError]) -> Located | None:
+    """The document's nodes as :class:`Located`, built from PyYAML's event stream.
+
+    Working from events rather than ``yaml.compose`` keeps the builder iterative (no
+    recursion however deep the file nests) and lets it stop at the first anchor or alias, at
+    :data:`MAX_DEPTH` and at :data:`MAX_NODES`, before anything is expanded.
+    """
+    stack: list[list] = []  # [Located being built, pending key (mappings)]
+    root: Located | None = None
+    nodes = 0
+    documents = 0
+
+    def fail(message: str, mark) -> NormrlError:
+        return error_cls(message, path, mark.line + 1, mark.column + 1)
+
+    def attach(node: Located) -> None:
+        nonlocal root
+        if not stack:
+            root = node
+            return
+        frame = stack[-1]
+        parent = frame[0]
+        if isinstance(parent.value, list):
+            parent.value.append(node)
+        elif frame[1] is None:
+            if not isinstance(node.value, str):
+                raise node.error(error_cls, "expected a plain name as a mapping key")
+            frame[1] = node
+        else:
+            key, frame[1] = frame[1], None
+            if key.value in parent.value:
+                first = parent.value[key.value][0]
                 raise key.error(error_cls, f"duplicate key '{key.value}' (first at line "
                                            f"{first.line})")
-            mapping[key.value] = (key, _convert(value_node, path, text, error_cls))
-        return Located(mapping, path, line, column, style=style)
-    raise error_cls("unsupported YAML node", path, line, column)  # pragma: no cover
+            parent.value[key.value] = (key, node)
+
+    for event in yaml.parse(text, Loader=_parser_class(len(text))):
+        if isinstance(event, yaml.DocumentStartEvent):
+            documents += 1
+            if documents > 1:
+                raise fail("expected a single document, found a second one (a '---' line)",
+                           event.start_mark)
+            continue
+        if isinstance(event, yaml.AliasEvent):
+            raise fail(f"YAML aliases are not supported (found '*{event.anchor}'); write the "
+                       "value out again", event.start_mark)
+        if isinstance(event, yaml.NodeEvent):
+            if event.anchor is not None:
+                raise fail(f"YAML anchors are not supported (found '&{event.anchor}'); a "
+                           "setting file never needs them", event.start_mark)
+            nodes += 1
+            if nodes > MAX_NODES:
+                raise fail(f"too many values: the limit is {MAX_NODES:,} scalars, lists and "
+                           "mappings", event.start_mark)
+        mark = event.start_mark
+        line, column = mark.line + 1, mark.column + 1
+        if isinstance(event, yaml.ScalarEvent):
+            style = event.style or None
+            quoted = style in ("'", '"')
+            value = None if not quoted and _is_null(event) else event.value
+            source = text[mark.index:event.end_mark.index]
+            attach(Located(value, path, line, column, quoted, source, style))
+        elif isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            if len(stack) >= MAX_DEPTH:
+                raise fail(f"nested too deeply: the limit is {MAX_DEPTH} levels of lists and "
+                           "mappings", mark)
+            style = "flow" if event.flow_style else None
+            empty: list | dict = [] if isinstance(event, yaml.SequenceStartEvent) else {}
+            stack.append([Located(empty, path, line, column, style=style), None])
+        elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            attach(stack.pop()[0])
+    return root
 
 
 def load_located(path: str | Path, error_cls: type[NormrlError] = NormrlError) -> Located:
     """Parse a YAML file into :class:`Located` nodes; YAML errors name the file, line and column."""
     path = str(path)
+    data = read_bounded(path, error_cls)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise error_cls(f"cannot read file: {exc.strerror or exc}", path) from None
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         line, column = _line_column(exc.object, exc.start)
         raise error_cls(f"not UTF-8 text (invalid byte 0x{exc.object[exc.start]:02x}); expected "
@@ -125,10 +198,28 @@ def load_located(path: str | Path, error_cls: type[NormrlError] = NormrlError) -
     return load_located_text(text, path, error_cls)
 
 
+def read_bounded(path: str, error_cls: type[NormrlError], limit: int = MAX_BYTES) -> bytes:
+    """A regular file's bytes, refusing one over ``limit`` (and a pipe or device, which could
+    block or never end) before reading it."""
+    try:
+        with open(path, "rb") as handle:
+            if not stat.S_ISREG(os.fstat(handle.fileno()).st_mode):
+                raise error_cls("not a regular file", path)
+            data = handle.read(limit + 1)
+    except OSError as exc:
+        raise error_cls(f"cannot read file: {exc.strerror or exc}", path) from None
+    if len(data) > limit:
+        raise error_cls(f"the file is too big (over {limit:,} bytes)", path)
+    return data
+
+
 def load_located_text(text: str, path: str = "<string>",
                       error_cls: type[NormrlError] = NormrlError) -> Located:
+    if len(text) > MAX_BYTES:
+        raise error_cls(f"the text is too big ({len(text):,} characters; the limit is "
+                        f"{MAX_BYTES:,})", path)
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = _build(text, path, error_cls)
     except yaml.MarkedYAMLError as exc:
         raise _syntax_error(exc, path, error_cls) from None
     except yaml.reader.ReaderError as exc:  # a control character: PyYAML gives only its index
@@ -138,9 +229,13 @@ def load_located_text(text: str, path: str = "<string>",
                         exc.position - before.rfind("\n")) from None
     except yaml.YAMLError as exc:  # pragma: no cover - every YAMLError PyYAML raises is above
         raise error_cls(f"YAML syntax error: {exc}", path, 1, 1) from None
+    except UnicodeEncodeError as exc:  # a lone surrogate, only possible in a Python string
+        before = text[:exc.start]
+        raise error_cls("not valid Unicode text (a lone surrogate character)", path,
+                        before.count("\n") + 1, exc.start - before.rfind("\n")) from None
     if node is None:
         raise error_cls("the file is empty; expected a YAML mapping", path, 1, 1)
-    return _convert(node, path, text, error_cls)
+    return node
 
 
 def _syntax_error(exc: yaml.MarkedYAMLError, path: str,
@@ -189,14 +284,36 @@ def expect_names(node: Located, cls: type[NormrlError], what: str) -> list[Locat
         if not isinstance(item.value, str) or not item.value.strip():
             raise item.error(cls, f"expected a name or a list of names in {what}, "
                                   f"got {describe(item.value)}")
-        if not _is_identifier(item.value):
-            raise item.error(cls, f"'{item.value}' in {what} is not a valid name "
-                                  "(letters, digits, '_' and '-', starting with a letter)")
+        if not is_name(item.value):
+            raise item.error(cls, f"'{item.value}' in {what} is not a valid name ({NAME_RULE})")
     return items
 
 
-def _is_identifier(text: str) -> bool:
+# One rule for every name, in the lists of a file and in the norm notation alike.
+NAME_RULE = "letters, digits, '_' and '-', starting with a letter; any script's letters count"
+
+
+def is_name(text: str) -> bool:
     return text[:1].isalpha() and all(ch.isalnum() or ch in "_-" for ch in text)
+
+
+# the top-level keys of each section; a setting file holds all three side by side
+SECTION_KEYS = {"institution": ("institution", "roles", "acts", "arts", "norms"),
+                "domain": ("domain", "agents", "behaviors", "objects", "can", "classes"),
+                "grounding": ("grounding",)}
+
+
+def refuse_unknown_keys(mapping: dict[str, tuple[Located, Located]], section: str,
+                        cls: type[NormrlError]) -> None:
+    """Refuse a key that belongs to no section; in a setting file that holds other sections
+    too, the suggestions cover theirs, since a typo may be meant for them."""
+    own = SECTION_KEYS[section]
+    others = tuple(key for name, keys in SECTION_KEYS.items() if name != section for key in keys)
+    known = own + (others if set(mapping) & set(others) else ())
+    for key, (key_node, _) in mapping.items():
+        if key not in own and key not in others:
+            raise key_node.error(cls, f"unknown key '{key}'{did_you_mean(key, known)}; "
+                                      f"{expected_one_of(known)}")
 
 
 def nested_section(node: Located, section: str) -> Located | None:

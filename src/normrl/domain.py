@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from normrl._yaml import (Located, expect_mapping, expect_names, load_located, load_located_text,
-                          nested_section)
+                          nested_section, refuse_unknown_keys)
 from normrl.errors import DomainError, did_you_mean, expected_one_of
 
 ENTITY_KINDS = ("agent", "behavior", "object")
@@ -30,10 +30,7 @@ BUILTIN_CLASSES: dict[str, tuple[str, ...]] = {
     "used": ("agent", "behavior", "object"),
     "at": ("agent", "object"),
 }
-SECTION_KEYS = ("domain", "agents", "behaviors", "objects", "can", "classes")
 REQUIRED_KEYS = ("domain", "agents", "behaviors", "objects", "can")
-# keys of an institution or grounding sharing the same (setting) file
-OTHER_SECTION_KEYS = ("institution", "roles", "acts", "arts", "norms", "grounding")
 
 
 @dataclass(frozen=True)
@@ -83,12 +80,7 @@ def domain_from_node(node: Located) -> Domain:
     nested = nested_section(node, "domain")
     if nested is not None:
         return domain_from_node(nested)
-    # in a setting file that also holds an institution or grounding, a typo may be meant for those
-    known = SECTION_KEYS + (OTHER_SECTION_KEYS if set(mapping) & set(OTHER_SECTION_KEYS) else ())
-    for key, (key_node, _) in mapping.items():
-        if key not in SECTION_KEYS and key not in OTHER_SECTION_KEYS:
-            raise key_node.error(DomainError, f"unknown key '{key}'{did_you_mean(key, known)}"
-                                              f"; {expected_one_of(known)}")
+    refuse_unknown_keys(mapping, "domain", DomainError)
     for required in REQUIRED_KEYS:
         if required not in mapping:
             raise node.error(DomainError, f"missing key '{required}' in the domain; a domain "

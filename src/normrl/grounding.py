@@ -20,7 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from normrl._yaml import Located, expect_mapping, expect_names, load_located, load_located_text
+from normrl._yaml import (Located, expect_mapping, expect_names, load_located, load_located_text,
+                          refuse_unknown_keys)
 from normrl.domain import Domain
 from normrl.errors import GroundingError, did_you_mean, expected_one_of
 from normrl.institution.model import Institution, Norm
@@ -164,6 +165,7 @@ def parse_grounding(text: str, path: str = "<string>") -> Grounding:
 def grounding_from_node(node: Located) -> Grounding:
     """From a mapping with a ``grounding`` key (a grounding file or a setting file)."""
     mapping = expect_mapping(node, GroundingError, "a grounding file")
+    refuse_unknown_keys(mapping, "grounding", GroundingError)
     if "grounding" not in mapping:
         raise node.error(GroundingError, "missing key 'grounding'; expected grounding: "
                                          "{roles: ..., acts: ..., arts: ...}")

@@ -44,7 +44,8 @@ def _sections(node: Located) -> set[str]:
 
 
 def load_setting(*paths: str | Path) -> Setting:
-    """Read the institution, domain and grounding from the given YAML files."""
+    """Read the institution, domain and grounding from the given YAML files, and check that
+    the grounding is admissible (a :class:`GroundingError` otherwise)."""
     found: dict[str, Located] = {}
     for path in paths:
         node = load_located(path)
@@ -61,5 +62,7 @@ def load_setting(*paths: str | Path) -> Setting:
         if section not in found:
             raise NormrlError(f"no {section} among {', '.join(map(str, paths))}; expected an "
                               "institution, a domain and a grounding, in one file or several")
-    return Setting(institution_from_node(found["institution"]), domain_from_node(found["domain"]),
-                   grounding_from_node(found["grounding"]))
+    setting = Setting(institution_from_node(found["institution"]),
+                      domain_from_node(found["domain"]), grounding_from_node(found["grounding"]))
+    setting.masks  # noqa: B018 - an inadmissible grounding is refused here, at load time
+    return setting

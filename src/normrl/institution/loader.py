@@ -15,16 +15,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from normrl._yaml import (Located, describe, expect_mapping, expect_names, load_located,
-                          load_located_text, nested_section)
+from normrl._yaml import (SECTION_KEYS, Located, describe, expect_mapping, expect_names,
+                          load_located, load_located_text, nested_section, refuse_unknown_keys)
 from normrl.errors import SpecError, did_you_mean, expected_one_of
 from normrl.institution.model import Institution, Norm, Triple
 from normrl.institution.notation import NotationError, ParsedNorm, Token, parse_norm_text
 from normrl.semantics.qualifiers import get_qualifier, registered_qualifiers
 
-SECTION_KEYS = ("institution", "roles", "acts", "arts", "norms")
-# keys of a domain or grounding sharing the same (setting) file
-OTHER_SECTION_KEYS = ("domain", "agents", "behaviors", "objects", "can", "classes", "grounding")
 
 
 def load_institution(path: str | Path) -> Institution:
@@ -45,16 +42,11 @@ def institution_from_node(node: Located) -> Institution:
 
 
 def _institution_from_section(node: Located, mapping) -> Institution:
-    # in a setting file that also holds a domain or grounding, a typo may be meant for those
-    known = SECTION_KEYS + (OTHER_SECTION_KEYS if set(mapping) & set(OTHER_SECTION_KEYS) else ())
-    for key, (key_node, _) in mapping.items():
-        if key not in SECTION_KEYS and key not in OTHER_SECTION_KEYS:
-            raise key_node.error(SpecError, f"unknown key '{key}'{did_you_mean(key, known)}; "
-                                            f"{expected_one_of(known)}")
-    for required in SECTION_KEYS:
+    refuse_unknown_keys(mapping, "institution", SpecError)
+    for required in SECTION_KEYS["institution"]:
         if required not in mapping:
             raise node.error(SpecError, f"missing key '{required}' in the institution; an "
-                                        f"institution needs {', '.join(SECTION_KEYS)}")
+                                        f"institution needs {', '.join(SECTION_KEYS['institution'])}")
     name = mapping["institution"][1]
     if not isinstance(name.value, str):
         raise name.error(SpecError, "expected the institution's name")
@@ -75,6 +67,9 @@ def _institution_from_section(node: Located, mapping) -> Institution:
     norms_node = mapping["norms"][1]
     if not isinstance(norms_node.value, list):
         raise norms_node.error(SpecError, "expected a list of norms under 'norms'")
+    if not norms_node.value:  # nothing to adhere to: refused rather than adhered to trivially
+        raise norms_node.error(SpecError, "an institution needs at least one norm; 'norms' is "
+                                          "empty")
     kinds = {name: kind for name, (kind, _) in seen.items()}
     in_flow = norms_node.style == "flow"
     norms = tuple(_norm_from_node(item, kinds, in_flow) for item in norms_node.value)

@@ -10,7 +10,10 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-_TOKEN = re.compile(r"\s*(?:(?P<name>[A-Za-z][A-Za-z0-9_\-]*)|(?P<punct>[(),])|(?P<bad>\S))")
+from normrl._yaml import NAME_RULE, is_name
+
+# a word is any run of name characters; is_name then applies the one naming rule to it
+_TOKEN = re.compile(r"\s*(?:(?P<name>[\w\-]+)|(?P<punct>[(),])|(?P<bad>\S))")
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,11 @@ def tokenize(text: str) -> list[Token]:
         if match is None:  # only trailing whitespace is left
             break
         if match.group("name"):
-            tokens.append(Token("name", match.group("name"), match.start("name")))
+            word = match.group("name")
+            if not is_name(word):
+                raise NotationError(f"'{word}' is not a valid name ({NAME_RULE})",
+                                    match.start("name"))
+            tokens.append(Token("name", word, match.start("name")))
         elif match.group("punct"):
             tokens.append(Token(match.group("punct"), match.group("punct"), match.start("punct")))
         else:
