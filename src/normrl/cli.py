@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import traceback
 from collections.abc import Sequence
 
 from normrl.errors import NormrlError
 
-EXIT_ADHERES, EXIT_DOES_NOT_ADHERE, EXIT_BAD_INPUT = 0, 1, 2
+# 0 and 1 are verdicts (verify) or success (the other commands); 2 and 3 are never verdicts
+EXIT_ADHERES, EXIT_DOES_NOT_ADHERE, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130
+DEBUG_VARIABLE = "NORMRL_DEBUG"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -65,6 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
     from normrl import __version__
 
     parser.add_argument("--version", action="version", version=f"normrl {__version__}")
+    parser.add_argument("--debug", action="store_true",
+                        help="print the traceback of an internal error (or set "
+                             f"{DEBUG_VARIABLE}=1)")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_verify(subparsers)
     from normrl.train.cli import add_evaluate_parser, add_train_parser  # argparse only: no JAX
@@ -83,7 +91,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run a subcommand. Exit status: 0 success (verify: adheres), 1 verify: does not adhere,
+    2 bad input (one line naming what and where), 3 an internal error (a bug: one line, the
+    traceback only with --debug or NORMRL_DEBUG=1), 130 interrupted."""
+    parser = build_parser()
+    for subparser in _subparsers(parser):  # --debug is accepted after the subcommand too
+        subparser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                               help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    debug = args.debug or os.environ.get(DEBUG_VARIABLE, "") not in ("", "0")
     try:
         from normrl.train.devices import request_host_devices
 
@@ -91,11 +107,32 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.handler(args)
     except NormrlError as exc:
         # one line, always: scripts and editors read the first line as file:line:col
-        print(f"normrl: error: {' '.join(str(exc).splitlines())}", file=sys.stderr)
+        _error_line(f"normrl: error: {exc}")
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # a file or directory the user named could not be read or written
+        where = f"{exc.filename}: " if exc.filename else ""
+        _error_line(f"normrl: error: {where}{exc.strerror or exc}")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("normrl: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # noqa: BLE001 - whatever escapes is a bug, and is said to be one
+        if debug:
+            traceback.print_exc()
+        _error_line(f"normrl: internal error (this is a bug in normrl, please report it): "
+                    f"{type(exc).__name__}: {exc}"
+                    + ("" if debug else f" (run with --debug or {DEBUG_VARIABLE}=1 for the "
+                                        "traceback)"))
+        return EXIT_INTERNAL_ERROR
+
+
+def _error_line(message: str) -> None:
+    print(" ".join(message.splitlines()), file=sys.stderr)
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    return [choice for action in parser._actions if isinstance(action, argparse._SubParsersAction)
+            for choice in action.choices.values()]
 
 
 if __name__ == "__main__":

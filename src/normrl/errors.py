@@ -61,3 +61,8 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str:
 def expected_one_of(candidates: Iterable[str]) -> str:
     names = sorted(candidates)
     return "expected one of " + ", ".join(names) if names else "nothing is declared"
+
+
+class NormrlWarning(UserWarning):
+    """Something in a user's files was repaired or dropped (a damaged metrics row, say); the
+    CLI prints it as one ``normrl: warning:`` line."""

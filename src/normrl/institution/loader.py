@@ -43,10 +43,11 @@ def institution_from_node(node: Located) -> Institution:
 
 def _institution_from_section(node: Located, mapping) -> Institution:
     refuse_unknown_keys(mapping, "institution", SpecError)
-    for required in SECTION_KEYS["institution"]:
+    required_keys = SECTION_KEYS["institution"]
+    for required in required_keys:
         if required not in mapping:
             raise node.error(SpecError, f"missing key '{required}' in the institution; an "
-                                        f"institution needs {', '.join(SECTION_KEYS['institution'])}")
+                                        f"institution needs {', '.join(required_keys)}")
     name = mapping["institution"][1]
     if not isinstance(name.value, str):
         raise name.error(SpecError, "expected the institution's name")

@@ -26,6 +26,10 @@ def add_train_parser(subparsers) -> None:
     parser.add_argument("--stall-timeout", type=float, default=1800.0,
                         help="abort with a stack dump if one chunk of updates takes longer "
                              "(seconds)")
+    parser.add_argument("--checkpoint-seconds", type=float, default=None,
+                        help="also checkpoint at the end of the first chunk of updates this "
+                             "long after the last checkpoint, so a kill loses at most about "
+                             "that much work (default: 60)")
     parser.add_argument("--artifacts", action=argparse.BooleanOptionalAction, default=True,
                         help="at the end, write curve.png and episode.gif (the best trial's "
                              "policy) into --out (needs normrl[plot])")
@@ -88,14 +92,19 @@ def run_evaluate(args) -> int:
 
 
 def run_train(args) -> int:
-    from normrl.train.run import run_training
+    from normrl.errors import NormrlError
+    from normrl.train.run import CHECKPOINT_SECONDS, run_training
 
-    if args.resume:
+    seconds = CHECKPOINT_SECONDS if args.checkpoint_seconds is None else args.checkpoint_seconds
+    for flag, value in (("--checkpoint-seconds", seconds), ("--stall-timeout", args.stall_timeout)):
+        if not value > 0:
+            raise NormrlError(f"{flag} must be more than 0, got {value}")
+    if args.resume:  # the run's own config, from its checkpoint; only where it is comes from here
         config = TrainConfig(out=args.out or TrainConfig.out)
     else:
         config = config_from_args(args)
     result = run_training(config, resume=args.resume, progress=args.progress,
-                          stall_timeout=args.stall_timeout)
+                          stall_timeout=args.stall_timeout, checkpoint_seconds=seconds)
     summary = result.summary
     out = Path(summary["config"]["out"])
     written = ["metrics.csv", "summary.json", "checkpoint.npz", "tensorboard/"]

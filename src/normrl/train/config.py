@@ -120,6 +120,9 @@ class TrainConfig:
                               f"{self.step_penalty}")
         if not self.hidden:
             raise NormrlError("--hidden needs at least one layer size")
+        if any(size < 1 for size in self.hidden):
+            raise NormrlError(f"--hidden layer sizes must be at least 1, got "
+                              f"{' '.join(map(str, self.hidden))}")
         if self.recurrent < 0:
             raise NormrlError(f"--recurrent must be 0 (feed-forward) or a number of GRU units, "
                               f"got {self.recurrent}")

@@ -17,7 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from normrl.train.checkpoint import CheckpointError, load_checkpoint, read_header
+from normrl.train.checkpoint import (CheckpointError, check_against_run, load_checkpoint,
+                                     read_header)
 from normrl.train.config import TrainConfig
 from normrl.train.networks import initial_memory, policy_step
 
@@ -38,10 +39,9 @@ class Evaluation:
 
 def load_policy(path: str | Path, seed: int | None = None) -> tuple[dict, TrainConfig, dict]:
     """The actor-critic parameters of one trial of a checkpoint (default: the trial with the
-    best final adherence in its summary, else trial 0), its config and header."""
-    header = read_header(path)
-    config = TrainConfig.from_json(header["config"])
-    runners, header = load_checkpoint(path, _runner_template(config))
+    best final adherence in its summary, else trial 0), its config and header. A checkpoint
+    whose network, environment or institution differ from its run's config.json is refused."""
+    config, runners, header = _load_run_checkpoint(path)
     if seed is None:
         seed = _best_seed(Path(path).parent, config.seeds)
     if not 0 <= seed < config.seeds:
@@ -52,13 +52,19 @@ def load_policy(path: str | Path, seed: int | None = None) -> tuple[dict, TrainC
 def load_trial_params(path: str | Path, seeds: int) -> tuple[dict, dict]:
     """Parameters for ``seeds`` trials from a checkpoint: trial i from trial i when it has as
     many, otherwise its best trial for all of them; and the header."""
-    header = read_header(path)
-    config = TrainConfig.from_json(header["config"])
-    runners, header = load_checkpoint(path, _runner_template(config))
+    config, runners, header = _load_run_checkpoint(path)
     if config.seeds == seeds:
         return runners.params, header
     best = _best_seed(Path(path).parent, config.seeds)
     return jax.tree.map(lambda x: jnp.repeat(x[best][None], seeds, axis=0), runners.params), header
+
+
+def _load_run_checkpoint(path: str | Path):
+    header = read_header(path)
+    check_against_run(path, header)
+    config = TrainConfig.from_json(header["config"])
+    runners, header = load_checkpoint(path, _runner_template(config), schema=True)
+    return config, runners, header
 
 
 def _runner_template(config: TrainConfig):
@@ -73,11 +79,13 @@ def _runner_template(config: TrainConfig):
 def _best_seed(directory: Path, seeds: int) -> int:
     import json
 
-    summary = directory / "summary.json"
-    if summary.exists():
-        final = json.loads(summary.read_text()).get("final_adherence") or []
-        if len(final) == seeds:
-            return int(np.argmax(final))
+    try:  # a missing or damaged summary only loses the choice of the best trial
+        final = json.loads((directory / "summary.json").read_text()).get("final_adherence")
+    except (OSError, ValueError, AttributeError):
+        return 0
+    if (isinstance(final, list) and len(final) == seeds
+            and all(type(x) in (int, float) for x in final)):
+        return int(np.argmax(final))
     return 0
 
 

@@ -4,11 +4,13 @@ ML-Agents style tags."""
 from __future__ import annotations
 
 import csv
+import warnings
 from collections import deque
 from pathlib import Path
 
 import numpy as np
 
+from normrl.errors import NormrlError, NormrlWarning
 from normrl.train.tensorboard import SummaryWriter
 
 BASE_COLUMNS = ("seed", "update", "env_steps", "episodes", "episode_return", "episode_length",
@@ -47,27 +49,21 @@ def aggregate(metrics: dict, seed: int) -> dict[str, float]:
 
 
 class MetricsWriter:
-    def __init__(self, out: Path, norm_names: list[str], seeds: int, resume_update: int | None):
+    """Appends rows to ``out/metrics.csv``, which it starts with the header and ``kept`` (the
+    rows a resumed run keeps, see :func:`rows_to_keep`), written atomically."""
+
+    def __init__(self, out: Path, norm_names: list[str], seeds: int,
+                 kept: list[dict[str, str]] = ()):
         self.norm_names = norm_names
         self.path = out / "metrics.csv"
         self.columns = columns(norm_names)
-        if resume_update is not None and self.path.exists():
-            self._truncate(resume_update)
-        else:
-            with open(self.path, "w", newline="") as handle:
-                csv.writer(handle).writerow(self.columns)
-        self.writers = [SummaryWriter(out / "tensorboard" / f"seed_{s}") for s in range(seeds)]
-
-    def _truncate(self, update: int) -> None:
-        """Drop rows logged after the checkpoint a resumed run restarts from."""
-        with open(self.path, newline="") as handle:
-            rows = [r for r in csv.DictReader(handle) if int(r["update"]) <= update]
         tmp = self.path.with_suffix(".csv.tmp")
         with open(tmp, "w", newline="") as handle:
             writer = csv.DictWriter(handle, self.columns)
             writer.writeheader()
-            writer.writerows(rows)
+            writer.writerows(kept)
         tmp.replace(self.path)
+        self.writers = [SummaryWriter(out / "tensorboard" / f"seed_{s}") for s in range(seeds)]
 
     def write(self, seed: int, update: int, env_steps: int, row: dict, steps_per_second: float):
         flat = {"seed": seed, "update": update, "env_steps": env_steps,
@@ -95,8 +91,75 @@ def _fmt(value) -> str:
 
 
 def read_metrics(path: Path) -> list[dict[str, float]]:
-    with open(path, newline="") as handle:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
+    """Every well-formed row of a metrics file as numbers; a malformed row (a half-written
+    last line, a missing or non-numeric value) is dropped with a warning."""
+    rows, _ = _parse(Path(path))
+    return [{k: float(v) for k, v in row.items()} for row in rows]
+
+
+def rows_to_keep(path: Path, expected: list[str], update: int, seeds: int) -> list[dict[str, str]]:
+    """The rows of ``path`` a run resumed at ``update`` keeps: those logged up to it. Refuses a
+    missing file or one of other columns (another run's); drops malformed rows with a warning."""
+    if not path.exists():
+        raise NormrlError(f"{path}: missing; --resume needs the metrics logged up to the "
+                          f"checkpoint's update {update} (restore the file, or train afresh "
+                          "into another --out)")
+    rows, header = _parse(path)
+    if header != expected:
+        norms = (len(expected) - len(BASE_COLUMNS)) // 2
+        raise NormrlError(f"{path}: its columns are not this run's ({len(header)} where the "
+                          f"checkpoint's {norms} norms need {len(expected)}); is it another "
+                          "run's?")
+    kept, seen = [], set()
+    for row in rows:
+        seed, at = int(float(row["seed"])), int(float(row["update"]))
+        if at > update:
+            continue  # logged after the checkpoint: the resumed run logs it again
+        if not 0 <= seed < seeds or (seed, at) in seen:
+            _warn(path, f"a row of trial {seed} at update {at} is out of place; dropped")
+            continue
+        seen.add((seed, at))
+        kept.append(row)
+    return kept
+
+
+def _parse(path: Path) -> tuple[list[dict[str, str]], list[str]]:
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise NormrlError(f"{path}: cannot read it: {exc.strerror or exc}") from None
+    lines = text.splitlines(keepends=True)
+    if lines and not lines[-1].endswith(("\n", "\r")):
+        _warn(path, f"line {len(lines)} is half-written (the run was killed while writing it); "
+                    "dropped")
+        lines = lines[:-1]
+    reader = csv.reader(lines)
+    header = next(reader, [])
+    rows = []
+    for number, values in enumerate(reader, start=2):
+        problem = _problem(values, header)
+        if problem:
+            _warn(path, f"line {number} {problem}; dropped")
+            continue
+        rows.append(dict(zip(header, values)))
+    return rows, header
+
+
+def _problem(values: list[str], header: list[str]) -> str | None:
+    if len(values) != len(header):
+        return f"has {len(values)} values where the header has {len(header)}"
+    for name, value in zip(header, values):
+        try:
+            number = float(value)
+        except ValueError:
+            return f"has '{value[:20]}' for {name}, not a number"
+        if name in ("seed", "update", "env_steps") and not (number >= 0 and number.is_integer()):
+            return f"has {value} for {name}, not a count"
+    return None
+
+
+def _warn(path: Path, message: str) -> None:
+    warnings.warn(f"{path}: {message}", NormrlWarning, stacklevel=3)
 
 
 def pooled(rows: list[dict[str, float]], seed: int, enough: int,

@@ -1,10 +1,13 @@
 """``normrl train``: a PPO run over N seeds with metrics, checkpoints and a summary.
 
 The run advances in chunks of ``log_every`` updates (one compiled call for all seeds); after
-each chunk it writes one metrics row per seed, and every ``checkpoint_every`` updates an
-atomic checkpoint of everything the run needs to continue (parameters, optimiser state,
-environment states, RNG, step count, config). ``--resume`` restarts from it and, since chunk
-boundaries and RNG streams are the same, ends with the same metrics as an uninterrupted run.
+each chunk it writes one metrics row per seed, and every ``checkpoint_every`` updates, or at
+the end of the first chunk after ``checkpoint_seconds``, an atomic checkpoint of everything
+the run needs to continue (parameters, optimiser state, environment states, RNG, step count,
+config). ``--resume`` restarts from it and, since chunk boundaries (which the time-based
+checkpoints do not move) and RNG streams are the same, ends with the same metrics as an
+uninterrupted run. A resume validates the checkpoint, the run's config.json and its metrics
+before it changes anything in the directory.
 A watchdog aborts with a stack dump if a chunk takes far longer than it should, so a stalled
 XLA thread pool fails loudly instead of hanging.
 """
@@ -21,11 +24,13 @@ from typing import Any
 
 import numpy as np
 
-from normrl._io import write_json_atomic
+from normrl._io import DirectoryLock, prepare_out, write_json_atomic
 from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
 
 CHECKPOINT = "checkpoint.npz"
+# besides every --checkpoint-every updates: a kill loses at most about this much work
+CHECKPOINT_SECONDS = 60.0
 
 
 def make_env(config: TrainConfig):
@@ -89,32 +94,50 @@ def steps_to_threshold(rows: list[dict], seed: int, min_episodes: float,
 
 
 def run_training(config: TrainConfig, resume: bool = False, progress: bool | None = None,
-                 stall_timeout: float = 1800.0) -> TrainResult:
+                 stall_timeout: float = 1800.0,
+                 checkpoint_seconds: float = CHECKPOINT_SECONDS) -> TrainResult:
+    """Train ``config`` into ``config.out`` (a lock there keeps a second run out); ``resume``
+    continues the run saved there, wherever the directory now is."""
+    out = Path(config.out)
+    if resume and not (out / CHECKPOINT).is_file():
+        raise NormrlError(f"{out}: no {CHECKPOINT} to resume from (a run writes its first "
+                          "checkpoint after --checkpoint-every updates or a minute)")
+    prepare_out(out)
+    with DirectoryLock(out, "training run"):
+        return _run(config, out, resume, progress, stall_timeout, checkpoint_seconds)
+
+
+def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
+         stall_timeout: float, checkpoint_seconds: float) -> TrainResult:
     import jax
 
-    from normrl.train.checkpoint import load_checkpoint, read_header, save_checkpoint
+    from normrl.train.checkpoint import (check_against_run, load_checkpoint, read_header,
+                                         save_checkpoint)
     from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
     from normrl.train.metrics import (
         POOLED_EPISODES_99,
         MetricsWriter,
         aggregate,
+        columns,
         pooled,
         read_metrics,
+        rows_to_keep,
         steps_to,
     )
     from normrl.train.ppo import init_vmapped, train_chunk_vmapped
+    from normrl.train.tensorboard import trim_events
 
-    out = Path(config.out)
     checkpoint_path = out / CHECKPOINT
     if resume:
         header = read_header(checkpoint_path)
-        config = TrainConfig.from_json(header["config"])
+        # every setting but where it writes: a moved or copied run resumes where it now is
+        check_against_run(checkpoint_path, header, [k for k in header["config"] if k != "out"])
+        config = dataclasses.replace(TrainConfig.from_json(header["config"]), out=str(out))
     elif checkpoint_path.exists():
         raise NormrlError(f"{out} already holds a run; pass --resume to continue it or choose "
                           "another --out")
     else:  # the checkpoint records the precision that ran, so a resume runs the same
         config = config.resolved()
-    out.mkdir(parents=True, exist_ok=True)
     env, _ = make_env(config)
     trainer = trainer_for(config)
     keys = jax.vmap(lambda s: jax.random.PRNGKey(s))(np.arange(config.seeds) + config.seed)
@@ -133,14 +156,22 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
                               "fine-tuning keeps the network, so pass the same")
         runners = runners._replace(params=source_params,
                                    opt_state=jax.vmap(trainer.optimizer.init)(source_params))
-    done_updates, previous_wall = 0, 0.0
+    norm_names = [str(n) for n in env.institution.norms]
+    done_updates, previous_wall, kept = 0, 0.0, []
     if resume:
-        runners, header = load_checkpoint(checkpoint_path, runners)
-        done_updates, previous_wall = int(header["updates"]), float(header["wall_seconds"])
+        runners, header = load_checkpoint(checkpoint_path, runners, schema=True)
+        if header["norms"] != norm_names:
+            raise NormrlError(f"{checkpoint_path}: it was trained on the norms "
+                              f"{', '.join(header['norms'])}; institution "
+                              f"'{config.institution}' now has {', '.join(norm_names)}")
+        done_updates, previous_wall = header["updates"], float(header["wall_seconds"])
+        kept = rows_to_keep(out / "metrics.csv", columns(norm_names), done_updates,
+                            config.seeds)
+    # everything is validated: only now does the run directory change
+    trim_events(out / "tensorboard", done_updates * config.batch_size)
     mesh = seed_mesh(config.seeds)
     runners = shard_over_seeds(runners, mesh)
-    norm_names = [str(n) for n in env.institution.norms]
-    writer = MetricsWriter(out, norm_names, config.seeds, done_updates if resume else None)
+    writer = MetricsWriter(out, norm_names, config.seeds, kept)
     write_json_atomic(out / "config.json", config.to_json())
 
     bar = None
@@ -151,6 +182,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
                    unit_scale=True, initial=done_updates * config.batch_size * config.seeds,
                    desc="training", disable=None if progress is None else False)
     compile_seconds, timed_steps, timed_seconds = None, 0, 0.0
+    last_checkpoint = time.monotonic()
     try:
         while done_updates < config.num_updates:
             until_checkpoint = config.checkpoint_every - done_updates % config.checkpoint_every
@@ -175,7 +207,8 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
                 bar.update(steps)
                 bar.set_postfix(steps_per_s=f"{rate:,.0f}",
                                 adherence=f"{np.mean([r['adherence_rate'] for r in rows]):.2f}")
-            if done_updates % config.checkpoint_every == 0 or done_updates == config.num_updates:
+            if (done_updates % config.checkpoint_every == 0 or done_updates == config.num_updates
+                    or time.monotonic() - last_checkpoint >= checkpoint_seconds):
                 wall = previous_wall + time.perf_counter() - start
                 save_checkpoint(checkpoint_path, runners,
                                 {"config": config.to_json(), "updates": done_updates,
@@ -183,6 +216,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
                                  "wall_seconds": wall, "norms": norm_names,
                                  "observation_size": env.observation_size,
                                  "num_actions": env.num_actions, "view": config.view})
+                last_checkpoint = time.monotonic()
     finally:
         faulthandler.cancel_dump_traceback_later()
         writer.close()
@@ -190,7 +224,13 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
             bar.close()
 
     rows = read_metrics(out / "metrics.csv")
-    last = {s: [r for r in rows if r["seed"] == s][-1] for s in range(config.seeds)}
+    last = {}
+    for s in range(config.seeds):
+        trial = [r for r in rows if r["seed"] == s]
+        if not trial:
+            raise NormrlError(f"{out / 'metrics.csv'}: no row of trial {s} is left, so the "
+                              "run has no summary; train afresh into another --out")
+        last[s] = trial[-1]
     wall = previous_wall + time.perf_counter() - start
     summary = {
         "final_adherence": [last[s]["adherence_rate"] for s in range(config.seeds)],

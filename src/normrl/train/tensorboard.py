@@ -93,18 +93,53 @@ class SummaryWriter:
 def read_scalars(path: str | Path) -> list[tuple[int, str, float]]:
     """(step, tag, value) of every scalar in an event file, checking every CRC."""
     data = Path(path).read_bytes()
-    out, offset = [], 0
+    out = []
+    for offset, body in _records(data):
+        if body is None:
+            raise ValueError(f"bad CRC or truncated record in {path} at byte {offset}")
+        out.extend(_decode_scalars(body))
+    return out
+
+
+def _records(data: bytes):
+    """(offset, body) of each record; body None for a record that is cut short or fails its
+    CRC, after which nothing more is read."""
+    offset = 0
     while offset < len(data):
         header = data[offset:offset + 8]
-        (length,) = struct.unpack("<Q", header)
+        end = offset + 16 + (struct.unpack("<Q", header)[0] if len(header) == 8 else 0)
+        if len(header) < 8 or end > len(data):
+            yield offset, None
+            return
         (header_crc,) = struct.unpack("<I", data[offset + 8:offset + 12])
-        body = data[offset + 12:offset + 12 + length]
-        (body_crc,) = struct.unpack("<I", data[offset + 12 + length:offset + 16 + length])
+        body = data[offset + 12:end - 4]
+        (body_crc,) = struct.unpack("<I", data[end - 4:end])
         if header_crc != _masked(crc32c(header)) or body_crc != _masked(crc32c(body)):
-            raise ValueError(f"bad CRC in {path} at byte {offset}")
-        out.extend(_decode_scalars(body))
-        offset += 16 + length
-    return out
+            yield offset, None
+            return
+        yield offset, body
+        offset = end
+
+
+def trim_events(directory: str | Path, last_step: int) -> None:
+    """Rewrite each event file under ``directory`` without the scalars after ``last_step`` (and
+    without a record a kill cut short), so a resumed run logs those steps once, not twice."""
+    for path in sorted(Path(directory).glob("*/events.out.tfevents.*")):
+        data = path.read_bytes()
+        kept, changed = [], False
+        for _, body in _records(data):
+            if body is None or _step(body) > last_step:
+                changed = True
+                continue
+            kept.append(_record(body))
+        if changed:
+            tmp = path.with_name(path.name + ".tmp")
+            tmp.write_bytes(b"".join(kept))
+            tmp.replace(path)
+
+
+def _step(event: bytes) -> int:
+    return next((value for number, value in _fields(event) if number == 2), 0)
 
 
 def _read_varint(data: bytes, i: int) -> tuple[int, int]:
