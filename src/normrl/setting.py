@@ -11,15 +11,17 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-from normrl._yaml import Located, load_located
+from normrl._yaml import SECTION_KEYS, Located, load_located
 from normrl.domain import Domain, domain_from_node
-from normrl.errors import NormrlError
+from normrl.errors import (DomainError, GroundingError, NormrlError, SpecError, did_you_mean,
+                           expected_one_of)
 from normrl.grounding import Grounding, GroundingMasks, grounding_from_node
 from normrl.institution.loader import institution_from_node
 from normrl.institution.model import Institution
 
 _MARKERS = {"institution": ("institution", "norms"), "domain": ("domain", "agents"),
             "grounding": ("grounding",)}
+_ERRORS = {"institution": SpecError, "domain": DomainError, "grounding": GroundingError}
 
 
 @dataclass(frozen=True)
@@ -43,12 +45,28 @@ def _sections(node: Located) -> set[str]:
     return {section for section, markers in _MARKERS.items() if keys & set(markers)}
 
 
+def _refuse_unknown_keys(node: Located) -> None:
+    """A key of no section is refused here, where the suggestions can cover all three (a
+    misspelt 'grounding' would otherwise read as a missing grounding)."""
+    if not isinstance(node.value, dict):
+        return
+    # the error of the file's first section, as its own loader would raise it
+    cls = next((_ERRORS[section] for section in _MARKERS if section in _sections(node)),
+               NormrlError)
+    known = [key for keys in SECTION_KEYS.values() for key in keys]
+    for key, (key_node, _) in node.value.items():
+        if key not in known:
+            raise key_node.error(cls, f"unknown key '{key}'{did_you_mean(key, known)}; "
+                                      f"{expected_one_of(known)}")
+
+
 def load_setting(*paths: str | Path) -> Setting:
     """Read the institution, domain and grounding from the given YAML files, and check that
     the grounding is admissible (a :class:`GroundingError` otherwise)."""
     found: dict[str, Located] = {}
     for path in paths:
         node = load_located(path)
+        _refuse_unknown_keys(node)
         sections = _sections(node)
         if not sections:
             raise NormrlError("expected an institution, a domain or a grounding (keys "
@@ -60,6 +78,9 @@ def load_setting(*paths: str | Path) -> Setting:
             found[section] = node
     for section in _MARKERS:
         if section not in found:
+            if len(paths) == 1:
+                raise NormrlError(f"no {section} in this file; a setting file holds an "
+                                  "institution, a domain and a grounding", str(paths[0]), 1, 1)
             raise NormrlError(f"no {section} among {', '.join(map(str, paths))}; expected an "
                               "institution, a domain and a grounding, in one file or several")
     setting = Setting(institution_from_node(found["institution"]),
