@@ -7,9 +7,10 @@ import json
 import os
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 
-from normrl.errors import NormrlError
+from normrl.errors import NormrlError, NormrlWarning
 
 # 0 and 1 are verdicts (verify) or success (the other commands); 2 and 3 are never verdicts
 EXIT_ADHERES, EXIT_DOES_NOT_ADHERE, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
@@ -66,7 +67,11 @@ def _verify(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="normrl", description="Reinforcement-learning agents that learn "
-                                                "to follow the norms of an institution.")
+                                                "to follow the norms of an institution.",
+                     epilog="Exit status: 0 success (verify: adheres), 1 verify: does not "
+                            "adhere, 2 bad input (one line naming the file and line), 3 an "
+                            f"internal error (a bug; --debug or {DEBUG_VARIABLE}=1 prints its "
+                            "traceback).")
     from normrl import __version__
 
     parser.add_argument("--version", action="version", version=f"normrl {__version__}")
@@ -100,6 +105,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                                help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     debug = args.debug or os.environ.get(DEBUG_VARIABLE, "") not in ("", "0")
+    previous = warnings.showwarning
+
+    def show_warning(message, category, *where) -> None:
+        if issubclass(category, NormrlWarning):  # about the user's files: one line, no source
+            _error_line(f"normrl: warning: {message}")
+        else:
+            previous(message, category, *where)
+
+    warnings.showwarning = show_warning
     try:
         from normrl.train.devices import request_host_devices
 
@@ -124,6 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     + ("" if debug else f" (run with --debug or {DEBUG_VARIABLE}=1 for the "
                                         "traceback)"))
         return EXIT_INTERNAL_ERROR
+    finally:
+        warnings.showwarning = previous
 
 
 def _error_line(message: str) -> None:

@@ -16,6 +16,7 @@ class NormrlError(Exception):
 
     def __init__(self, message: str, path: str | None = None, line: int | None = None,
                  column: int | None = None):
+        message = _one_line(message)
         super().__init__(message)
         self.message = message
         self.path = path
@@ -25,6 +26,14 @@ class NormrlError(Exception):
     def __str__(self) -> str:
         where = [str(part) for part in (self.path, self.line, self.column) if part is not None]
         return f"{':'.join(where)}: {self.message}" if where else self.message
+
+
+def _one_line(text: str) -> str:
+    """``text`` with every line break or other unprintable character (which a quoted piece of
+    a user's file may hold) written as an escape, so the error stays one line."""
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
 
 
 class SpecError(NormrlError):

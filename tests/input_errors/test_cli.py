@@ -110,3 +110,67 @@ def test_cli_error_after_a_progress_bar_starts_on_a_clean_line(tmp_path, capsys)
     visible = err.rsplit("\r", 1)[-1]
     assert visible.startswith(f"normrl: error: {files[3]}:2: unknown behavior \"fly\"")
     assert visible.count("\n") == 1 and visible.endswith("\n")
+
+
+# ---------------------------------------------------------------------------------------------
+# exit codes that cannot be confused: 2 bad input, 3 a bug, for every subcommand
+
+SUBCOMMANDS = [["verify", "a.yaml", "b.jsonl"], ["train", "--out", "x"], ["evaluate", "x.npz"],
+               ["render", "Store3-v0", "--out", "x.gif"], ["reproduce", "exp1"],
+               ["bench", "--quick"]]
+
+
+def broken(*args, **kwargs):
+    raise ZeroDivisionError("boom")
+
+
+@pytest.mark.parametrize("argv", SUBCOMMANDS, ids=[a[0] for a in SUBCOMMANDS])
+def test_internal_error_is_exit_3_and_one_line(monkeypatch, capsys, argv):
+    monkeypatch.setattr("normrl.train.devices.request_host_devices", broken)
+    monkeypatch.delenv("NORMRL_DEBUG", raising=False)
+    assert main(argv) == 3
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("normrl: internal error (this is a bug in normrl")
+    assert "ZeroDivisionError: boom" in err[0] and "--debug" in err[0]
+
+
+@pytest.mark.parametrize("how", ["flag", "flag-after-subcommand", "environment"])
+def test_debug_shows_the_traceback(monkeypatch, capsys, how):
+    monkeypatch.setattr("normrl.train.devices.request_host_devices", broken)
+    argv = ["verify", "a.yaml", "b.jsonl"]
+    if how == "flag":
+        argv = ["--debug", *argv]
+    elif how == "flag-after-subcommand":
+        argv = [argv[0], "--debug", *argv[1:]]
+    else:
+        monkeypatch.setenv("NORMRL_DEBUG", "1")
+    assert main(argv) == 3
+    err = capsys.readouterr().err
+    assert "Traceback (most recent call last)" in err and "ZeroDivisionError: boom" in err
+
+
+def test_an_institution_without_norms_is_bad_input_not_a_verdict(tmp_path, capsys):
+    files = settings_files(tmp_path, institution=INSTITUTION.split("norms:")[0] + "norms: []\n")
+    message = cli_error(capsys, ["verify", *files])
+    assert message.startswith(f"normrl: error: {files[0]}:5:8: an institution needs at least "
+                              "one norm")
+
+
+def test_a_crash_in_a_subprocess_is_exit_3_without_traceback(tmp_path):
+    """A real internal error, not a patched one: a handler that gets what it cannot take."""
+    script = ("import sys, normrl.cli as c\n"
+              "c._verify = lambda args: 1 / 0\n"  # stands for any bug in a handler
+              "p = c.build_parser\n"
+              "def build():\n"
+              "    parser = p()\n"
+              "    for sub in c._subparsers(parser):\n"
+              "        sub.set_defaults(handler=c._verify)\n"
+              "    return parser\n"
+              "c.build_parser = build\n"
+              "sys.exit(c.main(sys.argv[1:]))\n")
+    result = subprocess.run([sys.executable, "-c", script, "verify", "a", "b"],
+                            capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 3, result.stderr
+    assert "Traceback" not in result.stderr
+    assert result.stderr.splitlines()[-1].startswith("normrl: internal error")

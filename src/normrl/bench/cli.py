@@ -126,10 +126,4 @@ def _bench(args) -> int:
         log(f"wrote {args.json}")
     failed = [name for name, data in figures.items()
               if isinstance(data, dict) and "error" in data]
-    if failed:  # a section that raised is a bug, never a verdict on the figures
-        from normrl.cli import EXIT_INTERNAL_ERROR
-
-        log(f"normrl: internal error (this is a bug in normrl, please report it): the "
-            f"{', '.join(failed)} section(s) failed; their errors are in the table above")
-        return EXIT_INTERNAL_ERROR
-    return 0
+    return 1 if failed else 0

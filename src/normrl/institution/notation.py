@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from normrl._yaml import NAME_RULE, is_name
 
 # a word is any run of name characters; is_name then applies the one naming rule to it
-_TOKEN = re.compile(r"\s*(?:(?P<name>[\w\-]+)|(?P<punct>[(),])|(?P<bad>\S))")
+_TOKEN = re.compile(r"\s*(?:(?P<name>\w[\w\-]*)|(?P<punct>[(),])|(?P<bad>\S))")
 
 
 @dataclass(frozen=True)

@@ -283,7 +283,8 @@ def _type_name(hint: Any) -> str:
     if get_origin(hint) is Literal:
         return "one of " + ", ".join(map(str, get_args(hint)))
     if get_origin(hint) is tuple:
-        return f"a list of {_type_name(get_args(hint)[0])}s"
+        element = get_args(hint)[0]
+        return "a list of " + {int: "integers", str: "strings"}.get(element, str(element))
     return {bool: "true or false", int: "an integer", float: "a number",
             str: "a string"}.get(hint, str(hint))
 
