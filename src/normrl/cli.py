@@ -123,23 +123,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         # one line, always: scripts and editors read the first line as file:line:col
         _error_line(f"normrl: error: {exc}")
         return EXIT_BAD_INPUT
-    except OSError as exc:  # a file or directory the user named could not be read or written
-        where = f"{exc.filename}: " if exc.filename else ""
-        _error_line(f"normrl: error: {where}{exc.strerror or exc}")
+    except OSError as exc:
+        if exc.filename is None:  # not about a path the user gave: a bug like any other
+            return _internal_error(exc, debug)
+        # a file or directory the user named could not be read or written
+        _error_line(f"normrl: error: {exc.filename}: {exc.strerror or exc}")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("normrl: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # noqa: BLE001 - whatever escapes is a bug, and is said to be one
-        if debug:
-            traceback.print_exc()
-        _error_line(f"normrl: internal error (this is a bug in normrl, please report it): "
-                    f"{type(exc).__name__}: {exc}"
-                    + ("" if debug else f" (run with --debug or {DEBUG_VARIABLE}=1 for the "
-                                        "traceback)"))
-        return EXIT_INTERNAL_ERROR
+        return _internal_error(exc, debug)
     finally:
         warnings.showwarning = previous
+
+
+def _internal_error(exc: Exception, debug: bool) -> int:
+    if debug:
+        traceback.print_exception(exc)
+    _error_line(f"normrl: internal error (this is a bug in normrl, please report it): "
+                f"{type(exc).__name__}: {exc}"
+                + ("" if debug else f" (run with --debug or {DEBUG_VARIABLE}=1 for the "
+                                    "traceback)"))
+    return EXIT_INTERNAL_ERROR
 
 
 def _error_line(message: str) -> None:

@@ -104,6 +104,17 @@ def test_moved_run_resumes_where_it_is(runs, tmp_path):
     assert snapshot(runs / "killed") == source  # the source of the copy is untouched
 
 
+@pytest.mark.slow  # the artifacts compile the greedy policy's episode too
+def test_moved_run_resumes_and_writes_its_artifacts_where_it_is(runs, tmp_path, capfd):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "moved"
+    shutil.move(str(copy(runs, "killed", tmp_path)), str(out))
+    assert main(["train", "--resume", "--out", str(out), "--no-progress"]) == 0
+    assert f"wrote {out}/" in capfd.readouterr().out
+    assert (out / "curve.png").is_file() and (out / "episode.gif").is_file()
+    assert not (runs / "killed" / "curve.png").exists()
+
+
 def test_resumed_tensorboard_has_each_step_once(runs, tmp_path):
     out = copy(runs, "killed", tmp_path)
     run_training(TrainConfig(out=str(out)), resume=True, progress=False)
