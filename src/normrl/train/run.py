@@ -159,7 +159,10 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
     norm_names = [str(n) for n in env.institution.norms]
     done_updates, previous_wall, kept = 0, 0.0, []
     if resume:
+        first = header
         runners, header = load_checkpoint(checkpoint_path, runners, schema=True)
+        if header != first:
+            raise NormrlError(f"{checkpoint_path}: it changed while it was being read")
         if header["norms"] != norm_names:
             raise NormrlError(f"{checkpoint_path}: it was trained on the norms "
                               f"{', '.join(header['norms'])}; institution "

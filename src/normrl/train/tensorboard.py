@@ -139,7 +139,12 @@ def trim_events(directory: str | Path, last_step: int) -> None:
 
 
 def _step(event: bytes) -> int:
-    return next((value for number, value in _fields(event) if number == 2), 0)
+    """The event's step; 0 (kept by any trim) for an event this module cannot decode."""
+    try:
+        step = next((value for number, value in _fields(event) if number == 2), 0)
+    except IndexError:
+        return 0
+    return step if isinstance(step, int) else 0
 
 
 def _read_varint(data: bytes, i: int) -> tuple[int, int]:
