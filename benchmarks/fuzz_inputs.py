@@ -284,6 +284,8 @@ def edge_cases(kind: str, original: bytes) -> list[bytes]:
              text.replace("norms:", "norms: []\nold_norms:"), text + "\nunknown_key: 1\n",
              text + "\ngrounding_typo: {}\n", text.replace("e", "é"), text.replace("\n", "\r"),
              text.replace("\n", "\r\n"), text.replace("  ", "\t")]
+    if kind == "setting" and name_is_combined(text):
+        cases += big_settings()
     if kind == "trajectory":
         cases += ["{}\n", "[]\n", '{"active": [["robby", "forward"]]}' * 1000,
                   "[" * 100_000, '{"active": ' + "[" * 10_000 + "]" * 10_000 + "}\n",
@@ -294,6 +296,28 @@ def edge_cases(kind: str, original: bytes) -> list[bytes]:
     out += [b"\xff\xfe" + original, original[:len(original) // 2] + b"\x80\x81",
             bytes(range(256)), b"\x00" * 1000]
     return out
+
+
+def name_is_combined(text: str) -> bool:
+    return "domain:" in text and "grounding:" in text and "norms:" in text
+
+
+def big_settings(names: int = 6000) -> list[str]:
+    """Settings near the value limit whose checks would be quadratic if written naively:
+    a wide domain (its affordance table), many norms (their duplicate check), many agents
+    per role (admissibility)."""
+    agents = ", ".join(f"a{i}" for i in range(names))
+    behaviors = ", ".join(f"b{i}" for i in range(names))
+    wide = (f"institution: I\nroles: [R]\nacts: [K]\narts: [A]\nnorms: ['mustUse(R, K, A)']\n"
+            f"domain: d\nagents: [{agents}]\nbehaviors: [{behaviors}]\nobjects: [o]\n"
+            f"can: {{a0: [b0]}}\ngrounding: {{roles: {{R: [{agents}]}}, acts: {{K: [b0]}}, "
+            "arts: {A: [o]}}\n")
+    arts = ", ".join(f"A{i}" for i in range(names))
+    norms = "\n".join(f"  - before((R, K, A), (R, K, A{i}))" for i in range(names))
+    many = (f"institution: I\nroles: [R]\nacts: [K]\narts: [A, {arts}]\nnorms:\n{norms}\n"
+            "domain: d\nagents: [a]\nbehaviors: [b]\nobjects: [o]\ncan: {a: [b]}\n"
+            "grounding: {roles: {R: [a]}, acts: {K: [b]}, arts: {A: [o]}}\n")
+    return [wide, many, many.replace("A0))", "A0))\n" + norms.splitlines()[0], 1)]
 
 
 def text_inputs(count: int, rng: random.Random):

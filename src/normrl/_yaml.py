@@ -88,7 +88,7 @@ def _source_index(value: str, source: str, start: int, offset: int) -> int | Non
 # Limits that keep any file cheap to load: a setting file is a few levels deep and a few
 # hundred nodes, so these leave room for big domains while a hostile file stops early.
 MAX_DEPTH = 64
-MAX_NODES = 50_000
+MAX_NODES = 20_000
 MAX_BYTES = 4 * 2**20
 
 

@@ -61,9 +61,10 @@ class Domain:
     def can_matrix(self) -> np.ndarray:
         """bool[A, B]: the affordance table ``can``."""
         matrix = np.zeros((len(self.agents), len(self.behaviors)), dtype=bool)
+        behaviors = {name: index for index, name in enumerate(self.behaviors)}
         for a, agent in enumerate(self.agents):
-            for b, behavior in enumerate(self.behaviors):
-                matrix[a, b] = behavior in self.can.get(agent, ())
+            for behavior in self.can.get(agent, ()):
+                matrix[a, behaviors[behavior]] = True
         return matrix
 
 
@@ -104,22 +105,24 @@ def domain_from_node(node: Located) -> Domain:
 
     can: dict[str, frozenset[str]] = {}
     can_node = mapping["can"][1]
+    agents, behaviors = set(declared["agent"]), set(declared["behavior"])
     for agent, (key_node, value) in expect_mapping(can_node, DomainError, "'can'").items():
-        if agent not in declared["agent"]:
+        if agent not in agents:
             raise key_node.error(DomainError, f"unknown agent '{agent}' in 'can'"
                                               f"{did_you_mean(agent, declared['agent'])}; "
                                               f"{expected_one_of(declared['agent'])}")
-        can[agent] = _affordances(agent, value, declared["behavior"])
+        can[agent] = _affordances(agent, value, declared["behavior"], behaviors)
 
     classes = _classes(mapping["classes"][1]) if "classes" in mapping else dict(BUILTIN_CLASSES)
     return Domain(mapping["domain"][1].value, declared["agent"], declared["behavior"],
                   declared["object"], can, classes, path=node.path)
 
 
-def _affordances(agent: str, node: Located, behaviors: tuple[str, ...]) -> frozenset[str]:
+def _affordances(agent: str, node: Located, behaviors: tuple[str, ...],
+                 declared: set[str]) -> frozenset[str]:
     seen: dict[str, Located] = {}
     for item in expect_names(node, DomainError, f"can[{agent}]"):
-        if item.value not in behaviors:
+        if item.value not in declared:
             raise item.error(DomainError, f"unknown behavior '{item.value}' for agent '{agent}'"
                                           f"{did_you_mean(item.value, behaviors)}; "
                                           f"{expected_one_of(behaviors)}")

@@ -69,7 +69,17 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str:
 
 def expected_one_of(candidates: Iterable[str]) -> str:
     names = sorted(candidates)
-    return "expected one of " + ", ".join(names) if names else "nothing is declared"
+    return "expected one of " + listed(names) if names else "nothing is declared"
+
+
+LISTED = 30  # names an error lists before it says how many more there are
+
+
+def listed(names: Iterable[str]) -> str:
+    """``a, b, c``; a long list ends with '... and N more', so an error stays readable."""
+    names = list(names)
+    shown = ", ".join(names[:LISTED])
+    return shown if len(names) <= LISTED else f"{shown}, ... and {len(names) - LISTED} more"
 
 
 class NormrlWarning(UserWarning):

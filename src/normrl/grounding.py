@@ -23,7 +23,7 @@ import numpy as np
 from normrl._yaml import (Located, expect_mapping, expect_names, load_located, load_located_text,
                           refuse_unknown_keys)
 from normrl.domain import Domain
-from normrl.errors import GroundingError, did_you_mean, expected_one_of
+from normrl.errors import GroundingError, did_you_mean, expected_one_of, listed
 from normrl.institution.model import Institution, Norm
 from normrl.semantics.qualifiers import get_qualifier
 
@@ -78,21 +78,27 @@ class Grounding:
     def masks(self, institution: Institution, domain: Domain) -> GroundingMasks:
         """Check names and admissibility, then build the masks."""
         check_admissible(institution, domain, self)
-        role = np.zeros((len(institution.roles), len(domain.agents)), dtype=bool)
-        act = np.zeros((len(institution.acts), len(domain.behaviors)), dtype=bool)
-        target = np.zeros((len(institution.targets), len(domain.objects)), dtype=bool)
+        agents, behaviors, objects = (_positions(domain.names(kind)) for kind in
+                                      ("agent", "behavior", "object"))
+        role = np.zeros((len(institution.roles), len(agents)), dtype=bool)
+        act = np.zeros((len(institution.acts), len(behaviors)), dtype=bool)
+        target = np.zeros((len(institution.targets), len(objects)), dtype=bool)
         for r, name in enumerate(institution.roles):
             for agent in self.roles.get(name, ()):
-                role[r, domain.agents.index(agent)] = True
-                if agent in domain.objects:
-                    target[len(institution.arts) + r, domain.objects.index(agent)] = True
+                role[r, agents[agent]] = True
+                if agent in objects:
+                    target[len(institution.arts) + r, objects[agent]] = True
         for k, name in enumerate(institution.acts):
             for behavior in self.acts.get(name, ()):
-                act[k, domain.behaviors.index(behavior)] = True
+                act[k, behaviors[behavior]] = True
         for m, name in enumerate(institution.arts):
             for obj in self.arts.get(name, ()):
-                target[m, domain.objects.index(obj)] = True
+                target[m, objects[obj]] = True
         return GroundingMasks(role, act, target)
+
+
+def _positions(names: Sequence[str]) -> dict[str, int]:
+    return {name: index for index, name in enumerate(names)}
 
 
 def check_admissible(institution: Institution, domain: Domain, grounding: Grounding) -> None:
@@ -100,19 +106,21 @@ def check_admissible(institution: Institution, domain: Domain, grounding: Ground
     abstract = {"roles": institution.roles, "acts": institution.acts, "arts": institution.arts}
     for part, kind, concrete_kind in PARTS:
         concrete = domain.names(concrete_kind)
+        known, declared = set(abstract[part]), set(concrete)
         for name, values in getattr(grounding, part).items():
-            if name not in abstract[part]:
+            if name not in known:
                 raise grounding._error(f"unknown {kind} '{name}'{did_you_mean(name, abstract[part])}"
                                        f" in grounding.{part}; {expected_one_of(abstract[part])}",
                                        part, name)
             for value in values:
-                if value not in concrete:
+                if value not in declared:
                     raise grounding._error(f"unknown {concrete_kind} '{value}' for {kind} '{name}'"
                                            f"{did_you_mean(value, concrete)}; the domain "
-                                           f"'{domain.name}' has {', '.join(concrete)}",
+                                           f"'{domain.name}' has {listed(concrete)}",
                                            part, name, value)
 
-    can = domain.can_matrix()
+    checked: set[tuple[str, str]] = set()  # each (role, act) once, however many norms share it
+    roles, objects = set(institution.roles), set(domain.objects)
     for norm in institution.norms:
         qualifier = get_qualifier(norm.qualifier)
         for triple in norm.triples:
@@ -124,23 +132,23 @@ def check_admissible(institution: Institution, domain: Domain, grounding: Ground
             if not behaviors:
                 raise grounding._error(f"act '{triple.act}' grounds no behavior, but norm {norm} "
                                        "needs it; add it under grounding.acts", "acts")
-            for agent in agents:
-                a = domain.agents.index(agent)
-                if not any(can[a, domain.behaviors.index(b)] for b in behaviors):
-                    can_do = ", ".join(sorted(domain.can.get(agent, ()))) or "nothing"
-                    raise grounding._error(
-                        f"grounding is not admissible: agent '{agent}' of role '{triple.role}' "
-                        f"cannot perform act '{triple.act}', which norm {norm} needs: none of "
-                        f"the behaviors grounded to '{triple.act}' ({', '.join(behaviors)}) is "
-                        f"in can[{agent}] of the domain ({can_do})",
-                        "acts", triple.act)
+            if (triple.role, triple.act) not in checked:
+                for agent in agents:
+                    if domain.can.get(agent, frozenset()).isdisjoint(behaviors):
+                        can_do = listed(sorted(domain.can.get(agent, ()))) or "nothing"
+                        raise grounding._error(
+                            f"grounding is not admissible: agent '{agent}' of role "
+                            f"'{triple.role}' cannot perform act '{triple.act}', which norm "
+                            f"{norm} needs: none of the behaviors grounded to '{triple.act}' "
+                            f"({listed(behaviors)}) is in can[{agent}] of the domain ({can_do})",
+                            "acts", triple.act)
+                checked.add((triple.role, triple.act))
             if qualifier is not None and qualifier.reads_targets:
-                if triple.target in institution.roles:
-                    objects = [a for a in grounding.roles.get(triple.target, ())
-                               if a in domain.objects]
+                if triple.target in roles:
+                    grounded = [a for a in grounding.roles.get(triple.target, ()) if a in objects]
                 else:
-                    objects = list(grounding.arts.get(triple.target, ()))
-                if not objects:
+                    grounded = list(grounding.arts.get(triple.target, ()))
+                if not grounded:
                     raise grounding._error(_no_object_message(institution, norm, triple.target),
                                            "arts", triple.target)
 

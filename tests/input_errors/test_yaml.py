@@ -4,7 +4,6 @@ a file too big, a second document. Each is refused early with file:line:col."""
 from __future__ import annotations
 
 import resource
-import time
 
 import pytest
 
@@ -77,14 +76,12 @@ def test_a_file_over_the_size_limit_is_refused_unread(tmp_path):
                  "the file is too big")
 
 
-def test_a_one_megabyte_file_of_small_values_loads_fast(tmp_path):
-    """The worst a ≤ 1 MB file can do is fill the value limit; that stays quick."""
+def test_a_one_megabyte_file_of_small_values_stops_at_the_value_limit(tmp_path):
+    """How long the worst ≤ 1 MB file takes is measured by benchmarks/fuzz_inputs.py."""
     text = "roles: [" + ", ".join(["r"] * (2**20 // 3)) + "]\n"
     path = write(tmp_path, "wide.yaml", text)
-    start = time.process_time()
-    with pytest.raises(SpecError):
-        load_institution(path)
-    assert time.process_time() - start < 5  # generous: a loaded 2-core machine takes ~0.5 s
+    expect_error(lambda: load_institution(path), SpecError, path, 1,
+                 len("roles: [") + 3 * (MAX_NODES - 3) + 1, "too many values")
 
 
 def test_a_second_document_is_refused(tmp_path):

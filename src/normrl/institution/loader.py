@@ -74,9 +74,11 @@ def _institution_from_section(node: Located, mapping) -> Institution:
     kinds = {name: kind for name, (kind, _) in seen.items()}
     in_flow = norms_node.style == "flow"
     norms = tuple(_norm_from_node(item, kinds, in_flow) for item in norms_node.value)
-    for index, norm in enumerate(norms):
-        if norm in norms[:index]:
+    seen_norms: set[Norm] = set()
+    for norm in norms:
+        if norm in seen_norms:
             raise SpecError(f"duplicate norm {norm}", norms_node.path, norm.line, norm.column)
+        seen_norms.add(norm)
     return Institution(name.value, declared["roles"], declared["acts"], declared["arts"], norms,
                        path=node.path)
 
