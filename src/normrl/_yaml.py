@@ -8,6 +8,7 @@ start mark, which the loaders turn into ``file:line:col`` in their errors.
 from __future__ import annotations
 
 import os
+import re
 import stat
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -293,8 +294,11 @@ def expect_names(node: Located, cls: type[NormrlError], what: str) -> list[Locat
 NAME_RULE = "letters, digits, '_' and '-', starting with a letter; any script's letters count"
 
 
+_NAME_CHARACTERS = re.compile(r"[\w-]+")  # \w: what str.isalnum() accepts, and '_'
+
+
 def is_name(text: str) -> bool:
-    return text[:1].isalpha() and all(ch.isalnum() or ch in "_-" for ch in text)
+    return text[:1].isalpha() and _NAME_CHARACTERS.fullmatch(text) is not None
 
 
 # the top-level keys of each section; a setting file holds all three side by side

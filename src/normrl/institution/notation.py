@@ -43,22 +43,17 @@ class NotationError(Exception):
 
 def tokenize(text: str) -> list[Token]:
     tokens: list[Token] = []
-    position = 0
-    while position < len(text):
-        match = _TOKEN.match(text, position)
-        if match is None:  # only trailing whitespace is left
-            break
-        if match.group("name"):
-            word = match.group("name")
-            if not is_name(word):
-                raise NotationError(f"'{word}' is not a valid name ({NAME_RULE})",
-                                    match.start("name"))
-            tokens.append(Token("name", word, match.start("name")))
-        elif match.group("punct"):
-            tokens.append(Token(match.group("punct"), match.group("punct"), match.start("punct")))
+    for match in _TOKEN.finditer(text):  # every character but trailing whitespace is matched
+        kind = match.lastgroup
+        token, start = match.group(kind), match.start(kind)
+        if kind == "name":
+            if not is_name(token):
+                raise NotationError(f"'{token}' is not a valid name ({NAME_RULE})", start)
+            tokens.append(Token("name", token, start))
+        elif kind == "punct":
+            tokens.append(Token(token, token, start))
         else:
-            raise NotationError(f"unexpected character '{match.group('bad')}'", match.start("bad"))
-        position = match.end()
+            raise NotationError(f"unexpected character '{token}'", start)
     tokens.append(Token("end", "", len(text.rstrip())))
     return tokens
 
