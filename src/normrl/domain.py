@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from normrl._yaml import (Located, expect_mapping, expect_names, load_located, load_located_text,
-                          nested_section)
+                          nested_section, refuse_unknown_keys)
 from normrl.errors import DomainError, did_you_mean, expected_one_of
 
 ENTITY_KINDS = ("agent", "behavior", "object")
@@ -30,10 +30,7 @@ BUILTIN_CLASSES: dict[str, tuple[str, ...]] = {
     "used": ("agent", "behavior", "object"),
     "at": ("agent", "object"),
 }
-SECTION_KEYS = ("domain", "agents", "behaviors", "objects", "can", "classes")
 REQUIRED_KEYS = ("domain", "agents", "behaviors", "objects", "can")
-# keys of an institution or grounding sharing the same (setting) file
-OTHER_SECTION_KEYS = ("institution", "roles", "acts", "arts", "norms", "grounding")
 
 
 @dataclass(frozen=True)
@@ -64,9 +61,10 @@ class Domain:
     def can_matrix(self) -> np.ndarray:
         """bool[A, B]: the affordance table ``can``."""
         matrix = np.zeros((len(self.agents), len(self.behaviors)), dtype=bool)
+        behaviors = {name: index for index, name in enumerate(self.behaviors)}
         for a, agent in enumerate(self.agents):
-            for b, behavior in enumerate(self.behaviors):
-                matrix[a, b] = behavior in self.can.get(agent, ())
+            for behavior in self.can.get(agent, ()):
+                matrix[a, behaviors[behavior]] = True
         return matrix
 
 
@@ -83,12 +81,7 @@ def domain_from_node(node: Located) -> Domain:
     nested = nested_section(node, "domain")
     if nested is not None:
         return domain_from_node(nested)
-    # in a setting file that also holds an institution or grounding, a typo may be meant for those
-    known = SECTION_KEYS + (OTHER_SECTION_KEYS if set(mapping) & set(OTHER_SECTION_KEYS) else ())
-    for key, (key_node, _) in mapping.items():
-        if key not in SECTION_KEYS and key not in OTHER_SECTION_KEYS:
-            raise key_node.error(DomainError, f"unknown key '{key}'{did_you_mean(key, known)}"
-                                              f"; {expected_one_of(known)}")
+    refuse_unknown_keys(mapping, "domain", DomainError)
     for required in REQUIRED_KEYS:
         if required not in mapping:
             raise node.error(DomainError, f"missing key '{required}' in the domain; a domain "
@@ -112,22 +105,24 @@ def domain_from_node(node: Located) -> Domain:
 
     can: dict[str, frozenset[str]] = {}
     can_node = mapping["can"][1]
+    agents, behaviors = set(declared["agent"]), set(declared["behavior"])
     for agent, (key_node, value) in expect_mapping(can_node, DomainError, "'can'").items():
-        if agent not in declared["agent"]:
+        if agent not in agents:
             raise key_node.error(DomainError, f"unknown agent '{agent}' in 'can'"
                                               f"{did_you_mean(agent, declared['agent'])}; "
                                               f"{expected_one_of(declared['agent'])}")
-        can[agent] = _affordances(agent, value, declared["behavior"])
+        can[agent] = _affordances(agent, value, declared["behavior"], behaviors)
 
     classes = _classes(mapping["classes"][1]) if "classes" in mapping else dict(BUILTIN_CLASSES)
     return Domain(mapping["domain"][1].value, declared["agent"], declared["behavior"],
                   declared["object"], can, classes, path=node.path)
 
 
-def _affordances(agent: str, node: Located, behaviors: tuple[str, ...]) -> frozenset[str]:
+def _affordances(agent: str, node: Located, behaviors: tuple[str, ...],
+                 declared: set[str]) -> frozenset[str]:
     seen: dict[str, Located] = {}
     for item in expect_names(node, DomainError, f"can[{agent}]"):
-        if item.value not in behaviors:
+        if item.value not in declared:
             raise item.error(DomainError, f"unknown behavior '{item.value}' for agent '{agent}'"
                                           f"{did_you_mean(item.value, behaviors)}; "
                                           f"{expected_one_of(behaviors)}")

@@ -10,7 +10,10 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-_TOKEN = re.compile(r"\s*(?:(?P<name>[A-Za-z][A-Za-z0-9_\-]*)|(?P<punct>[(),])|(?P<bad>\S))")
+from normrl._yaml import NAME_RULE, is_name
+
+# a word is any run of name characters; is_name then applies the one naming rule to it
+_TOKEN = re.compile(r"\s*(?:(?P<name>\w[\w\-]*)|(?P<punct>[(),])|(?P<bad>\S))")
 
 
 @dataclass(frozen=True)
@@ -40,18 +43,17 @@ class NotationError(Exception):
 
 def tokenize(text: str) -> list[Token]:
     tokens: list[Token] = []
-    position = 0
-    while position < len(text):
-        match = _TOKEN.match(text, position)
-        if match is None:  # only trailing whitespace is left
-            break
-        if match.group("name"):
-            tokens.append(Token("name", match.group("name"), match.start("name")))
-        elif match.group("punct"):
-            tokens.append(Token(match.group("punct"), match.group("punct"), match.start("punct")))
+    for match in _TOKEN.finditer(text):  # every character but trailing whitespace is matched
+        kind = match.lastgroup
+        token, start = match.group(kind), match.start(kind)
+        if kind == "name":
+            if not is_name(token):
+                raise NotationError(f"'{token}' is not a valid name ({NAME_RULE})", start)
+            tokens.append(Token("name", token, start))
+        elif kind == "punct":
+            tokens.append(Token(token, token, start))
         else:
-            raise NotationError(f"unexpected character '{match.group('bad')}'", match.start("bad"))
-        position = match.end()
+            raise NotationError(f"unexpected character '{token}'", start)
     tokens.append(Token("end", "", len(text.rstrip())))
     return tokens
 
