@@ -33,6 +33,9 @@ _LAZY = {
     "rewards": ("normrl.rewards", None),
     "make": ("normrl.envs.registry", "make"),
     "envs": ("normrl.envs", None),
+    "wrap": ("normrl.functional.core", "wrap"),
+    "Frame": ("normrl.functional.frame", "Frame"),
+    "FrameSpec": ("normrl.functional.frame", "FrameSpec"),
 }
 
 
@@ -51,7 +54,7 @@ __all__ = [
     "Monitor", "MonitorState", "Norm", "NormrlError", "Qualifier", "QualifierError", "Setting",
     "SpecError", "Timeline", "TrajectoryError", "Triple", "load_domain", "load_grounding",
     "load_institution", "load_setting", "parse_institution", "read_trajectory",
-    "register_qualifier", "registered_qualifiers", "rewards", "verify", "envs", "make",
+    "register_qualifier", "registered_qualifiers", "rewards", "verify", "envs", "make", "wrap", "Frame", "FrameSpec",
 ]
 
 

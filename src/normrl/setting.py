@@ -7,15 +7,18 @@ one of each.
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 from normrl._yaml import Located, load_located
-from normrl.domain import Domain, domain_from_node
+from normrl.domain import Domain, domain_from_node, load_domain
 from normrl.errors import NormrlError
-from normrl.grounding import Grounding, GroundingMasks, grounding_from_node
-from normrl.institution.loader import institution_from_node
+from normrl.grounding import Grounding, GroundingMasks, grounding_from_node, load_grounding
+from normrl.institution.loader import institution_from_node, load_institution
 from normrl.institution.model import Institution
 
 _MARKERS = {"institution": ("institution", "norms"), "domain": ("domain", "agents"),
@@ -63,3 +66,30 @@ def load_setting(*paths: str | Path) -> Setting:
                               "institution, a domain and a grounding, in one file or several")
     return Setting(institution_from_node(found["institution"]), domain_from_node(found["domain"]),
                    grounding_from_node(found["grounding"]))
+
+
+def resolve_setting(*parts: Any) -> Setting:
+    """A Setting from a Setting, file paths (any split), or institution, domain, grounding
+    (each an object or its file's path; the grounding may be a dict)."""
+    path_like = (str, os.PathLike)
+    if len(parts) == 1 and isinstance(parts[0], Setting):
+        return parts[0]
+    if parts and all(isinstance(p, path_like) for p in parts):
+        return load_setting(*parts)
+    if len(parts) != 3:
+        raise TypeError("expected a Setting, the paths of setting files, or an institution, a "
+                        f"domain and a grounding (objects or paths); got {len(parts)} arguments")
+    institution, domain, grounding = parts
+    if isinstance(institution, path_like):
+        institution = load_institution(institution)
+    if isinstance(domain, path_like):
+        domain = load_domain(domain)
+    if isinstance(grounding, path_like):
+        grounding = load_grounding(grounding)
+    elif isinstance(grounding, Mapping):
+        grounding = Grounding.from_dict(grounding)
+    for value, kind in ((institution, Institution), (domain, Domain), (grounding, Grounding)):
+        if not isinstance(value, kind):
+            raise TypeError(f"expected a {kind.__name__} or its file's path, got "
+                            f"{type(value).__name__}")
+    return Setting(institution, domain, grounding)

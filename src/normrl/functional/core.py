@@ -1,0 +1,323 @@
+"""``wrap(env, *setting, labeling=...)``: an institution around a functional JAX environment.
+
+The inner environment follows the gymnax protocol::
+
+    obs, state = env.reset(key, params)
+    obs, state, reward, done, info = env.step(key, state, action, params)        # gymnax
+    obs, state, reward, terminated, truncated, info = env.step(key, state, action, params)
+
+and the labeling function ``labeling(state, action, next_state, info) -> Frame`` says, in JAX,
+which state variables hold after the step. The wrapped environment has normrl's protocol
+(:mod:`normrl.envs.base`, the 6-tuple step; :meth:`NormEnv.gymnax_step` gives the 5-tuple):
+each step runs the inner step, the labeling, the monitor, the norm reward
+(:mod:`normrl.rewards`) and the endings, and adds ``ns``, ``cost``, ``adheres`` and ``final`` to
+the inner ``info``.
+
+The state is :class:`NormState` (the inner state, the episode's grounding, the monitor, the
+reward carry) and the params :class:`NormParams` (the inner params, G candidate groundings with
+their log-weights, the reward parameters). Both are pytrees, so everything jits and vmaps over
+keys, states and params; the groundings are data, and changing them or their weights (same G)
+never recompiles. Both read through to the inner ones: ``state.pos`` is ``state.inner.pos``.
+
+A world whose observation or actions depend on the grounding (normrl's abstract view) defines
+``ground(params, masks) -> params``; the wrapper calls it with each episode's grounding.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from normrl.envs.base import Environment, grounding_candidates, norm_info, sample_grounding
+from normrl.errors import NormrlError
+from normrl.grounding import Grounding, GroundingMasks
+from normrl.rewards import RewardCarry, RewardParams, norm_reward, reward_init
+from normrl.semantics.monitor import Monitor, MonitorState
+from normrl.setting import resolve_setting
+from normrl.functional.frame import FrameSpec, LabelingError, as_frame
+
+Labeling = Callable[[Any, Any, Any, dict], Any]
+_TRACE_ERRORS = (jax.errors.ConcretizationTypeError, jax.errors.TracerBoolConversionError,
+                 jax.errors.TracerIntegerConversionError, jax.errors.TracerArrayConversionError)
+
+
+class ProtocolError(NormrlError):
+    """The inner environment does not follow the functional reset/step protocol."""
+
+
+class _ReadThrough:
+    """Fields not of the wrapper's own are the inner object's, for reading and ``replace``."""
+
+    def __getattr__(self, name: str):
+        if name.startswith("__") or name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def replace(self, **changes):
+        own = {f.name for f in dataclasses.fields(self)}
+        inner = {k: v for k, v in changes.items() if k not in own}
+        mine = {k: v for k, v in changes.items() if k in own}
+        if inner:
+            mine["inner"] = self.inner.replace(**inner)
+        return dataclasses.replace(self, **mine)
+
+
+@chex.dataclass(frozen=True, mappable_dataclass=False)
+class NormState(_ReadThrough):
+    inner: Any  # the inner environment's state
+    masks: GroundingMasks  # this episode's grounding
+    monitor: MonitorState
+    carry: RewardCarry
+    ns: jax.Array  # int8[N]: each norm's state after the last step
+
+
+@chex.dataclass(frozen=True, mappable_dataclass=False)
+class NormParams(_ReadThrough):
+    inner: Any  # the inner environment's params
+    groundings: GroundingMasks  # G stacked candidates, leading axis G
+    grounding_logits: jax.Array  # float32[G]: their log-weights
+    reward: RewardParams
+
+
+def _name(fn: Any) -> str:
+    return getattr(fn, "__qualname__", None) or type(fn).__name__
+
+
+def _default_params(env: Any):
+    params = getattr(env, "default_params", None)
+    return params() if callable(params) else params
+
+
+def _example_action(env: Any, params: Any):
+    if hasattr(env, "num_actions"):
+        agents = getattr(env, "num_agents", 1)
+        return jnp.zeros((agents,) if agents > 1 else (), jnp.int32)
+    space = env.action_space(params)
+    return space.sample(jax.random.key(0))
+
+
+def check_protocol(env: Any) -> None:
+    """One :class:`ProtocolError` naming what ``env`` lacks of the functional protocol."""
+    kind = type(env).__name__
+    for method, args in (("reset", ("key", "params")),
+                         ("step", ("key", "state", "action", "params"))):
+        fn = getattr(env, method, None)
+        if not callable(fn):
+            raise ProtocolError(f"environment {kind} has no {method}({', '.join(args)}); a "
+                                "functional environment needs reset(key, params) -> (obs, "
+                                "state) and step(key, state, action, params)")
+        try:
+            positional = [p for p in inspect.signature(fn).parameters.values()
+                          if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+                          and p.default is p.empty]
+            varargs = any(p.kind == p.VAR_POSITIONAL
+                          for p in inspect.signature(fn).parameters.values())
+        except (TypeError, ValueError):
+            continue
+        if not varargs and len(positional) != len(args):
+            raise ProtocolError(f"environment {kind}.{method} takes {len(positional)} "
+                                f"arguments ({', '.join(p.name for p in positional)}); "
+                                f"expected {method}({', '.join(args)})")
+
+
+def split_step(out: Any, kind: str):
+    """A 5- or 6-tuple step as ``(obs, state, reward, terminated, truncated, info)``; gymnax's
+    ``done`` counts as terminated."""
+    if not isinstance(out, tuple) or len(out) not in (5, 6):
+        got = f"a {len(out)}-tuple" if isinstance(out, tuple) else type(out).__name__
+        raise ProtocolError(f"environment {kind}.step returned {got}; expected (obs, state, "
+                            "reward, done, info) or (obs, state, reward, terminated, "
+                            "truncated, info)")
+    if len(out) == 5:
+        obs, state, reward, done, info = out
+        return obs, state, reward, jnp.asarray(done, bool), jnp.bool_(False), dict(info)
+    obs, state, reward, terminated, truncated, info = out
+    return obs, state, reward, jnp.asarray(terminated, bool), jnp.asarray(truncated, bool), \
+        dict(info)
+
+
+class NormEnv(Environment[NormState, NormParams]):
+    """An institution around a functional environment (see the module docstring)."""
+
+    def __init__(self, env: Any, institution, domain, grounding: Grounding, labeling: Labeling,
+                 reward: str = "adherence", groundings: Grounding | Sequence[Grounding] | None
+                 = None, weights: Sequence[float] | None = None, observe_norms: bool = False):
+        check_protocol(env)
+        if not callable(labeling):
+            raise LabelingError(f"labeling must be a function (state, action, next_state, "
+                                f"info) -> Frame; got {type(labeling).__name__}")
+        self.env, self.institution, self.domain = env, institution, domain
+        self.grounding, self.labeling, self.observe_norms = grounding, labeling, observe_norms
+        self.reward_family = reward
+        RewardParams.for_family(reward, len(institution.norms))  # one error for a bad family
+        self.monitor = Monitor(institution)
+        self.spec = FrameSpec.of(domain)
+        self.name = getattr(env, "name", type(env).__name__)
+        self._candidates = (groundings, weights)
+        self._kind = type(env).__name__
+        # the default grounding and candidates are refused here if they are not admissible
+        grounding_candidates(self, groundings, weights)
+
+    # -- what the wrapper adds ----------------------------------------------------------------
+    @property
+    def num_norms(self) -> int:
+        return self.monitor.num_norms
+
+    @property
+    def num_agents(self) -> int:
+        return len(self.domain.agents)
+
+    def default_grounding(self) -> Grounding:
+        return self.grounding
+
+    def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
+                    weights: Sequence[float] | None = None, reward_family: str | None = None,
+                    inner: Any = None, reward: RewardParams | None = None,
+                    **inner_kwargs: Any) -> NormParams:
+        """Params for a fixed grounding or a sampler over several (drawn with ``weights``);
+        ``inner`` (default: the inner env's ``make_params(**inner_kwargs)`` or its default
+        params) and ``reward`` (default: ``reward_family``'s parameters)."""
+        if groundings is None and weights is None:
+            groundings, weights = self._candidates
+        masks, logits = grounding_candidates(self, groundings, weights)
+        if inner is None:
+            make = getattr(self.env, "make_params", None)
+            inner = make(**inner_kwargs) if make is not None else _default_params(self.env)
+        elif inner_kwargs:
+            raise TypeError(f"give either inner params or {', '.join(inner_kwargs)}, not both")
+        if reward is None:
+            reward = RewardParams.for_family(reward_family or self.reward_family, self.num_norms)
+        return NormParams(inner=inner, groundings=masks, grounding_logits=logits, reward=reward)
+
+    def default_params(self) -> NormParams:
+        return self.make_params()
+
+    # -- the protocol ---------------------------------------------------------------------
+    def _ground(self, params: NormParams, masks: GroundingMasks):
+        ground = getattr(self.env, "ground", None)
+        return params.inner if ground is None else ground(params.inner, masks)
+
+    def _observe(self, obs: jax.Array, ns: jax.Array) -> jax.Array:
+        if not self.observe_norms:
+            return obs
+        one_hot = jax.nn.one_hot(ns, 3, dtype=obs.dtype).reshape(-1)
+        return jnp.concatenate([obs, jnp.broadcast_to(one_hot, obs.shape[:-1] + one_hot.shape)],
+                               axis=-1)
+
+    def reset(self, key: jax.Array, params: NormParams) -> tuple[jax.Array, NormState]:
+        k_grounding, k_inner = jax.random.split(key)
+        masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
+        obs, inner = self.env.reset(k_inner, self._ground(params, masks))
+        monitor = self.monitor.init(masks)
+        state = NormState(inner=inner, masks=masks, monitor=monitor,
+                          carry=reward_init(monitor.ns), ns=monitor.ns)
+        return self._observe(obs, monitor.ns), state
+
+    def label(self, state: Any, action: Any, next_state: Any, info: dict) -> dict:
+        """The labeling function's frame, checked against the domain."""
+        name = f"labeling function {_name(self.labeling)}"
+        try:
+            out = self.labeling(state, action, next_state, info)
+        except _TRACE_ERRORS as exc:
+            first = str(exc).strip().splitlines()[0]
+            raise LabelingError(f"{name} is not traceable: it uses a traced value in Python "
+                                f"control flow or NumPy ({first}); write it with jnp.where, "
+                                "jnp.logical_and or jax.lax.cond") from None
+        return as_frame(self.spec, out, name)
+
+    def step(self, key: jax.Array, state: NormState, action: jax.Array, params: NormParams):
+        out = self.env.step(key, state.inner, action, self._ground(params, state.masks))
+        obs, inner, reward, terminated, truncated, info = split_step(out, self._kind)
+        frame = self.label(state.inner, action, inner, info)
+        monitor, ns, final = self.monitor.step(state.monitor, frame)
+        carry, norm, ends = norm_reward(params.reward, state.carry, state.ns, ns,
+                                        self.monitor.norm_agents(state.masks),
+                                        jnp.any(state.masks.role, axis=0))
+        terminated = terminated | ends
+        truncated = truncated & ~terminated
+        state = NormState(inner=inner, masks=state.masks, monitor=monitor, carry=carry, ns=ns)
+        info.update(norm_info(ns, final))
+        return self._observe(obs, ns), state, self._add_reward(reward, norm), terminated, \
+            truncated, info
+
+    def _add_reward(self, reward, norm: jax.Array) -> jax.Array:
+        reward = jnp.asarray(reward, jnp.float32)
+        if reward.ndim == 0:
+            if norm.shape[0] != 1:
+                raise ProtocolError(f"environment {self._kind}.step returns one reward but the "
+                                    f"domain '{self.domain.name}' has {norm.shape[0]} agents; "
+                                    "return one reward per agent")
+            return reward + norm[0]
+        return reward + norm
+
+    def gymnax_step(self, key, state, action, params):
+        """:meth:`step` as gymnax's 5-tuple ``(obs, state, reward, done, info)``."""
+        obs, state, reward, terminated, truncated, info = self.step(key, state, action, params)
+        return obs, state, reward, terminated | truncated, info
+
+    # -- what the inner environment has ----------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        size = self.env.observation_size
+        return size + 3 * self.num_norms if self.observe_norms else size
+
+    @property
+    def num_actions(self) -> int:
+        return self.env.num_actions
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return self.env.action_names
+
+    def plan(self, params: NormParams, state: NormState):
+        """The inner world's planner over this wrapper's step (it needs the monitor)."""
+        planner = getattr(self.env, "shortest_plan", None)
+        if planner is None:
+            raise AttributeError(f"{self._kind} has no planner")
+        return planner(self, params, state)
+
+    def render(self, state: NormState, extra: tuple[str, ...] = ()) -> np.ndarray:
+        return self.env.render(state, extra)
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name in ("env", "_kind"):
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    def check(self, params: NormParams | None = None) -> None:
+        """Trace reset and step once without running them: a protocol or labeling error shows
+        here, once, instead of inside a training run."""
+        params = self.make_params() if params is None else params
+        key = jax.random.key(0)
+        _, state = jax.eval_shape(self.reset, key, params)
+        action = _example_action(self.env, params.inner)
+        jax.eval_shape(self.step, key, state, action, params)
+
+
+def wrap(env: Any, *setting: Any, labeling: Labeling, reward: str = "adherence",
+         groundings: Grounding | Sequence[Grounding] | None = None,
+         weights: Sequence[float] | None = None, observe_norms: bool = False,
+         check: bool = True) -> NormEnv:
+    """``env`` with the institution of ``setting`` (a Setting, setting file paths, or an
+    institution, a domain and a grounding, objects or paths, as ``load_setting`` takes them).
+
+    ``labeling(state, action, next_state, info)`` returns a :class:`~normrl.functional.Frame` or a
+    mapping ``{class: bool array}``; it must be pure JAX. ``reward`` is a family of
+    :mod:`normrl.rewards`, added to the inner reward. ``groundings``/``weights``: the candidate
+    groundings an episode draws from (default: the setting's). ``observe_norms`` appends each
+    norm's state, one-hot, to the observation. With ``check`` the step is traced once here
+    (:meth:`NormEnv.check`), so bad input fails at wrap time.
+    """
+    s = resolve_setting(*setting)
+    wrapped = NormEnv(env, s.institution, s.domain, s.grounding, labeling, reward, groundings,
+                      weights, observe_norms)
+    if check:
+        wrapped.check()
+    return wrapped
