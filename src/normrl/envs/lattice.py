@@ -1,6 +1,21 @@
-"""Pieces every lattice world shares: the ray sensor and distance relations."""
+"""The skeleton every lattice world shares, and its ray sensor and distance relations.
+
+A lattice world is a plain label-emitting world: ``reset`` draws a start, ``step`` maps the
+action to a behavior, applies the world's preconditions and effects and returns the next state
+with the frame of the step (``info["frame"]``), reward 0 and the time limit as truncation. It
+never calls the monitor: ``normrl.make`` returns it inside :func:`normrl.wrap`, which adds the
+institution, the norm reward and the endings. Its observation and the abstract view's actions
+read the episode's grounding, so the world's params carry one (``masks``) and :meth:`ground`
+swaps in the wrapper's draw.
+
+A world class writes only what is its own: ``start`` (the first state), ``transition`` (the
+preconditions, the effects and the frame), ``sensed`` (what its rays see besides the static
+base) and ``relations`` (``at``, ``near``, ``has``), plus its params class and constants.
+"""
 
 from __future__ import annotations
+
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -8,20 +23,52 @@ import numpy as np
 
 from normrl.envs import views
 from normrl.envs.base import Environment, Params, State
-from normrl.rewards import norm_reward
+from normrl.grounding import Grounding
+from normrl.institution.model import Institution
 
 FREE = 0  # cell code of floor; 1 is an obstacle, 2 + o object o
+RAYS, RAY_LENGTH = 7, 12.0  # rays at -90, -60, ..., +90 degrees, up to 12 cells long
+# (dy, dx) of the 8 headings, clockwise from north; y grows downwards
+DIRECTIONS = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))
+
+
+def default_grounding(institution: Institution, defaults: dict) -> Grounding:
+    """A world's paper grounding ``defaults``, restricted to the institution's names."""
+    names = {"roles": institution.roles, "acts": institution.acts, "arts": institution.arts}
+    return Grounding.from_dict({part: {k: v for k, v in entries.items() if k in names[part]}
+                                for part, entries in defaults.items()})
+
+
+def world_frame(state, action, next_state, info: dict) -> dict:
+    """The labeling of a lattice world: the frame its step emits."""
+    return info["frame"]
 
 
 class LatticeWorld(Environment[State, Params]):
-    """What the lattice worlds share: the sizes and action names of both views, from the
+    """What the lattice worlds share: the sizes and action names of both views (from the
     class's ``BEHAVIOR_NAMES``, ``MOVEMENT_BEHAVIORS`` and ``NUM_RAYS`` and the instance's
-    ``view``, ``institution`` and ``domain``; ``default_params`` is ``make_params()``."""
+    ``view``, ``institution`` and ``domain``), params, reset, step, observation and time limit.
+    """
 
     BEHAVIOR_NAMES: tuple[str, ...] = ()
     MOVEMENT_BEHAVIORS: tuple[int, ...] = ()
-    NUM_RAYS: int = 7
+    NUM_RAYS: int = RAYS
+    DEFAULT_GROUNDING: dict = {}
+    PARAMS: Any = None  # the world's params class: masks, max_steps, transfer_range, ...
     observe_at: bool = False  # whether the observation ends with ``at`` (views.py)
+
+    def setup(self, institution: Institution, domain, view: str, observe_at: bool,
+              items: tuple[str, ...]) -> None:
+        """The shared part of ``__init__``: ``items`` are the objects that count as items in
+        the abstract view."""
+        from normrl.envs.store.generator import ray_table
+
+        self.institution, self.domain = institution, domain
+        self.view, self.observe_at = views.check_view(view), observe_at
+        self._is_item = jnp.asarray([o in items for o in domain.objects])
+        self._can = jnp.asarray(domain.can_matrix()[0])
+        self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
+        self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
 
     @property
     def num_arts(self) -> int:
@@ -44,23 +91,79 @@ class LatticeWorld(Environment[State, Params]):
         return views.action_names(self.view, self.BEHAVIOR_NAMES, self.MOVEMENT_BEHAVIORS,
                                   self.institution.acts)
 
+    # -- params ---------------------------------------------------------------------------
+    def default_grounding(self) -> Grounding:
+        """The paper's grounding of this domain, restricted to the institution's names."""
+        return default_grounding(self.institution, self.DEFAULT_GROUNDING)
+
+    def make_params(self, max_steps: int = 2000, transfer_range: int = 2, near_radius: int = 2,
+                    grounding: Grounding | None = None, **world: Any):
+        """The world's params; ``grounding`` (default: the paper's) is the one the
+        observation reads when the world runs unwrapped."""
+        masks = (grounding or self.default_grounding()).masks(self.institution, self.domain)
+        return self.PARAMS(masks=jax.tree.map(jnp.asarray, masks),
+                           max_steps=jnp.int32(max_steps),
+                           transfer_range=jnp.int32(transfer_range),
+                           near_radius=jnp.int32(near_radius), **self.world_params(**world))
+
+    def world_params(self) -> dict:
+        """The world's own params fields beyond the shared ones (as jnp scalars)."""
+        return {}
+
     def default_params(self) -> Params:
         return self.make_params()
+
+    def ground(self, params, masks):
+        """``params`` with the episode's grounding (the wrapper calls it)."""
+        return params.replace(masks=masks)
+
+    # -- the protocol ---------------------------------------------------------------------
+    def reset(self, key: jax.Array, params) -> tuple[jax.Array, State]:
+        state = self.start(key, params)
+        return self.observe(state, params), state
+
+    def step(self, key: jax.Array, state, action: jax.Array, params):
+        del key  # the lattice worlds are deterministic given their state
+        behavior = views.action_behaviors(self.view, params.masks, self._can,
+                                          self.MOVEMENT_BEHAVIORS)[action]
+        state, frame = self.transition(state, behavior, params)
+        truncated = state.t >= params.max_steps
+        return (self.observe(state, params), state, jnp.float32(0.0), jnp.bool_(False),
+                truncated, {"frame": frame})
+
+    def observe(self, state, params) -> jax.Array:
+        cells, codes = self.sensed(state)
+        hit_code, hit_dist = self._caster.cast(state.pos, state.heading, cells, codes)
+        at, near, has = self.relations(state, params)
+        table = views.tag_table(self.view, params.masks, self._is_item, self.num_arts)
+        return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,
+                                 heading=state.heading, motion=state.motion,
+                                 executed=state.executed, near=near, has=has,
+                                 masks=params.masks, is_item=self._is_item,
+                                 num_arts=self.num_arts, at=at if self.observe_at else None)
+
+    # -- what each world writes -----------------------------------------------------------
+    def start(self, key: jax.Array, params) -> State:
+        raise NotImplementedError
+
+    def transition(self, state, behavior: jax.Array, params) -> tuple[State, dict]:
+        """The preconditions and effects of ``behavior`` (-1: none): ``(next state, frame)``."""
+        raise NotImplementedError
+
+    def sensed(self, state) -> tuple[jax.Array, jax.Array]:
+        """The changing cells the rays see (int[N, 2], a negative row for none) and their
+        codes (int[N])."""
+        raise NotImplementedError
+
+    def relations(self, state, params) -> tuple[jax.Array, jax.Array, jax.Array]:
+        """``(at, near, has)`` bool[O] after the step."""
+        raise NotImplementedError
 
     @staticmethod
     def one_agent_frame(active, used, at, has, near) -> dict:
         """A one-agent world's frame: every class with an agent axis of one."""
         return {"active": active[None], "used": used[None], "at": at[None],
                 "has": has[None], "near": near[None]}
-
-    def judge(self, state, params, frame: dict):
-        """The norm half of a step: the monitor's update on ``frame``, then the norm reward.
-        ``(monitor, ns, final, carry, reward, terminated)``."""
-        monitor, ns, final = self.monitor.step(state.monitor, frame)
-        carry, reward, terminated = norm_reward(
-            params.reward, state.carry, state.ns, ns, self.monitor.norm_agents(state.masks),
-            jnp.any(state.masks.role, axis=0))
-        return monitor, ns, final, carry, reward, terminated
 
 
 def cast_rays(rays: tuple[jax.Array, jax.Array, jax.Array], ray_length: float,

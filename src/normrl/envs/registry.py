@@ -1,5 +1,9 @@
 """``make(name, **params) -> (env, params)``: the registered environments.
 
+The registry is a table from id to :class:`EnvEntry` (how to build the world, its default
+institution, whether it has an agent axis); ``make`` wraps a world in :func:`normrl.wrap`
+with the institution and grounding asked for. :func:`register` adds an id.
+
 ========================  ==========================================================
 ``Store-v0``              the store with 13 item types (paper Experiments 2-5)
 ``Store3-v0``             the simplified store with 3 items (paper Experiment 1)
@@ -28,7 +32,8 @@ Parameters (all keyword, all optional):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -39,11 +44,67 @@ from normrl.institution import Institution, load_institution
 if TYPE_CHECKING:
     from normrl.envs.base import Environment
 
-ENV_IDS = ("Store-v0", "Store3-v0", "FactoryYard-v0")
-# environments with an agent axis (actions int[A], rewards float[A]): PettingZoo, not Gymnasium
-MULTI_AGENT_ENV_IDS = ("Market-v0",)
 # shipped inside the package (the repository's top-level institutions/ links here)
 _INSTITUTIONS = Path(__file__).resolve().parents[1] / "institutions"
+
+
+@dataclass(frozen=True)
+class EnvEntry:
+    """One registered id. ``world(institution, items, view, observe_at)`` builds a
+    label-emitting world (:class:`normrl.envs.lattice.LatticeWorld`); a multi-agent entry's
+    ``make`` builds the environment and its params itself."""
+
+    world: Callable[..., Any] | None
+    institution: str = "store-basic"
+    multi_agent: bool = False
+    make: Callable[..., tuple[Any, Any]] | None = None
+
+
+def _store(num_items: int | None):
+    def world(institution, items, view, observe_at):
+        from normrl.envs.store.env import StoreEnv
+
+        if num_items is not None and items not in (None, num_items):
+            raise ValueError(f"Store{num_items}-v0 has {num_items} items; use Store-v0 for "
+                             f"items={items}")
+        return StoreEnv(institution, num_items=num_items or items or 13, view=view,
+                        observe_at=observe_at)
+    return world
+
+
+def _factory_yard(institution, items, view, observe_at):
+    from normrl.envs.factory_yard.env import FactoryYardEnv
+
+    if items is not None:
+        raise ValueError("FactoryYard-v0 takes no 'items'")
+    return FactoryYardEnv(institution, view=view, observe_at=observe_at)
+
+
+def _market(*args, **kwargs):
+    from normrl.envs.market.env import make_market
+
+    return make_market(*args, **kwargs)
+
+
+REGISTRY: dict[str, EnvEntry] = {
+    "Store-v0": EnvEntry(_store(None)),
+    "Store3-v0": EnvEntry(_store(3)),
+    "FactoryYard-v0": EnvEntry(_factory_yard),
+    "Market-v0": EnvEntry(None, "market", multi_agent=True, make=_market),
+}
+ENV_IDS = tuple(k for k, e in REGISTRY.items() if not e.multi_agent)
+# environments with an agent axis (actions int[A], rewards float[A]): PettingZoo, not Gymnasium
+MULTI_AGENT_ENV_IDS = tuple(k for k, e in REGISTRY.items() if e.multi_agent)
+
+
+def register(env_id: str, entry: EnvEntry) -> None:
+    """Add ``env_id`` to the registry (``make`` and ``normrl train --env`` then know it)."""
+    global ENV_IDS, MULTI_AGENT_ENV_IDS
+    if env_id in REGISTRY:
+        raise ValueError(f"environment '{env_id}' is already registered")
+    REGISTRY[env_id] = entry
+    ENV_IDS = tuple(k for k, e in REGISTRY.items() if not e.multi_agent)
+    MULTI_AGENT_ENV_IDS = tuple(k for k, e in REGISTRY.items() if e.multi_agent)
 
 
 def resolve_institution(institution: str | Path | Institution) -> Institution:
@@ -74,18 +135,14 @@ def _env(name: str, inst: Institution, items: int | None, view: str,
          observe_at: bool = False) -> Any:
     # environments hold no episode data, so one object per configuration is shared, and with
     # it the functions jitted on it (``env.jit_step``, the planner's expander)
-    if name in ("Store-v0", "Store3-v0"):
-        from normrl.envs.store.env import StoreEnv
-        if name == "Store3-v0" and items not in (None, 3):
-            raise ValueError("Store3-v0 has 3 items; use Store-v0 for items=13")
-        return StoreEnv(inst, num_items=3 if name == "Store3-v0" else (items or 13),
-                        view=view, observe_at=observe_at)  # type: ignore[arg-type]
-    if name == "FactoryYard-v0":
-        from normrl.envs.factory_yard.env import FactoryYardEnv
-        if items is not None:
-            raise ValueError("FactoryYard-v0 takes no 'items'")
-        return FactoryYardEnv(inst, view=view, observe_at=observe_at)  # type: ignore[arg-type]
-    raise ValueError(f"unknown environment '{name}'; expected one of {', '.join(ENV_IDS)}")
+    from normrl.envs.lattice import world_frame
+    from normrl.functional.core import NormEnv
+
+    entry = REGISTRY.get(name)
+    if entry is None or entry.world is None:
+        raise ValueError(f"unknown environment '{name}'; expected one of {', '.join(ENV_IDS)}")
+    world = entry.world(inst, items, view, observe_at)
+    return NormEnv(world, inst, world.domain, world.default_grounding(), world_frame)
 
 
 def make(name: str, *, institution: str | Path | Institution | None = None,
@@ -95,13 +152,13 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
          observe_at: bool = False, **world: Any) -> tuple[Environment, Any]:
     """Build a registered environment and its params (see the module docstring)."""
     name = name.removeprefix("normrl/")
-    if name in MULTI_AGENT_ENV_IDS:
-        from normrl.envs.market.env import make_market
-
-        return make_market(name, institution=institution or "market", items=items, view=view,
-                           reward=reward, grounding=grounding, goods=goods,
-                           max_steps=max_steps, observe_at=observe_at, **world)
-    env = _env(name, resolve_institution(institution or "store-basic"), items, view, observe_at)
+    entry = REGISTRY.get(name)
+    if entry is not None and entry.make is not None:
+        return entry.make(name, institution=institution or entry.institution, items=items,
+                          view=view, reward=reward, grounding=grounding, goods=goods,
+                          max_steps=max_steps, observe_at=observe_at, **world)
+    default = entry.institution if entry is not None else "store-basic"
+    env = _env(name, resolve_institution(institution or default), items, view, observe_at)
     base = _grounding(grounding, env.default_grounding())
     if goods is None:
         groundings = [base]

@@ -60,7 +60,7 @@ class _ReadThrough:
             raise AttributeError(name)
         return getattr(self.inner, name)
 
-    def replace(self, **changes):
+    def _replace_through(self, **changes):
         own = {f.name for f in dataclasses.fields(self)}
         inner = {k: v for k, v in changes.items() if k not in own}
         mine = {k: v for k, v in changes.items() if k in own}
@@ -84,6 +84,10 @@ class NormParams(_ReadThrough):
     groundings: GroundingMasks  # G stacked candidates, leading axis G
     grounding_logits: jax.Array  # float32[G]: their log-weights
     reward: RewardParams
+
+
+# chex sets its own ``replace`` on the class; this one also reaches the inner fields
+NormState.replace = NormParams.replace = _ReadThrough._replace_through
 
 
 def _name(fn: Any) -> str:
@@ -261,6 +265,11 @@ class NormEnv(Environment[NormState, NormParams]):
         """:meth:`step` as gymnax's 5-tuple ``(obs, state, reward, done, info)``."""
         obs, state, reward, terminated, truncated, info = self.step(key, state, action, params)
         return obs, state, reward, terminated | truncated, info
+
+    def observe(self, state: NormState, params: NormParams) -> jax.Array:
+        """The observation of ``state``, for an inner world that has ``observe(state, params)``."""
+        return self._observe(self.env.observe(state.inner, self._ground(params, state.masks)),
+                             state.ns)
 
     # -- what the inner environment has ----------------------------------------------------
     @property

@@ -226,7 +226,8 @@ def planner_optimum(env, env_params, limit: int | None = None):
     from importlib import import_module
 
     base = env.unwrapped  # a wrapper's episodes are its inner env's
-    package = type(base).__module__.rsplit(".", 1)[0]
+    world = getattr(base, "env", base)  # the norm wrapper plans over its world's planner
+    package = type(world).__module__.rsplit(".", 1)[0]
     try:
         shortest_plan = import_module(f"{package}.planner").shortest_plan
     except (ImportError, AttributeError):

@@ -32,12 +32,11 @@ Environment card
   trained in the store runs here unchanged; so do its actions (movement, then one per act).
 * Grounding (default): Buyer = forky, GetGoods = lift, Pay = leave, Exit = open_gate,
   Goods = box1, PayPlace = hatch, ExitPlace = gate.
-* Episodes: as the store (adherence, restart_after_violation, 2000-step limit).
+* Episodes: as the store (the world emits frames and truncates at 2000 steps; ``normrl.make``
+  wraps it, adding adherence, restart_after_violation and the norm reward).
 """
 
 from __future__ import annotations
-
-from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -45,11 +44,6 @@ import numpy as np
 
 from normrl.domain import Domain
 from normrl.envs import views
-from normrl.envs.base import (
-    grounding_candidates,
-    norm_info,
-    sample_grounding,
-)
 from normrl.envs.factory_yard.generator import parse, sample_episode
 from normrl.envs.factory_yard.types import (
     AGENT,
@@ -68,15 +62,17 @@ from normrl.envs.factory_yard.types import (
     FactoryParams,
     FactoryState,
 )
-from normrl.envs.lattice import FREE, LatticeWorld, RayCaster, cast_rays, chebyshev
-from normrl.envs.store.env import RAY_LENGTH, RAYS
-from normrl.envs.store.env import default_grounding as store_default
-from normrl.envs.store.generator import ray_table
-from normrl.envs.store.types import DIRECTIONS
+from normrl.envs.lattice import (
+    FREE,
+    RAY_LENGTH,
+    LatticeWorld,
+    RayCaster,
+    cast_rays,
+    chebyshev,
+)
+from normrl.envs.lattice import default_grounding as lattice_default
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
-from normrl.rewards import RewardParams, reward_init
-from normrl.semantics.monitor import Monitor
 
 DEFAULT_GROUNDING = {"roles": {"Buyer": [AGENT]},
                      "acts": {"GetGoods": ["lift"], "Pay": ["leave"], "Exit": ["open_gate"]},
@@ -90,22 +86,20 @@ def factory_domain() -> Domain:
 
 
 def default_grounding(institution: Institution) -> Grounding:
-    return store_default(institution, DEFAULT_GROUNDING)
+    return lattice_default(institution, DEFAULT_GROUNDING)
 
 
 class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
     """The factory yard for one institution and view."""
 
-    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS, NUM_RAYS = BEHAVIORS, MOVEMENT, RAYS
+    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS = BEHAVIORS, MOVEMENT
+    DEFAULT_GROUNDING, PARAMS = DEFAULT_GROUNDING, FactoryParams
 
     name = "FactoryYard"
 
     def __init__(self, institution: Institution, view: views.View = "standard",
                  observe_at: bool = False):
-        self.institution, self.view = institution, views.check_view(view)
-        self.observe_at = observe_at
-        self.domain = factory_domain()
-        self.monitor = Monitor(institution)
+        self.setup(institution, factory_domain(), view, observe_at, BOXES)
         self.layout, belt = parse()
         objects = self.domain.objects
         self.hatch_obj, self.gate_obj = objects.index("hatch"), objects.index("gate")
@@ -114,33 +108,16 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
         self._belt = jnp.asarray(belt)
         self._fixed_cells = jnp.asarray([self.layout.fixed["H"], self.layout.fixed["G"]],
                                         dtype=jnp.int32)
-        self._is_item = jnp.asarray([o in BOXES for o in objects])
-        self._can = jnp.asarray(self.domain.can_matrix()[0])
-        self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
         # the belt is an obstacle where it carries no box: the caster's static part
         belt_base = np.asarray(self._base).copy()
         belt_cells = np.asarray(belt)
         belt_base[belt_cells[:, 0], belt_cells[:, 1]] = 1
         self._caster = RayCaster(self._rays, RAY_LENGTH, belt_base)
-        self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
         self._ray_hits = jax.jit(lambda state: self.cast_rays(self.codes(state), state.pos,
                                                               state.heading))
 
-    def default_grounding(self) -> Grounding:
-        """The paper's grounding of this domain, restricted to the institution's names."""
-        return default_grounding(self.institution)
-
-    def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
-                    weights: Sequence[float] | None = None, reward_family: str = "adherence",
-                    max_steps: int = 2000, transfer_range: int = 2, near_radius: int = 2,
-                    belt_every: int = 4, box_rate: float = 0.5) -> FactoryParams:
-        masks, logits = grounding_candidates(self, groundings, weights)
-        return FactoryParams(
-            groundings=masks, grounding_logits=logits,
-            reward=RewardParams.for_family(reward_family, self.monitor.num_norms),
-            max_steps=jnp.int32(max_steps), transfer_range=jnp.int32(transfer_range),
-            near_radius=jnp.int32(near_radius), belt_every=jnp.int32(belt_every),
-            box_rate=jnp.float32(box_rate))
+    def world_params(self, belt_every: int = 4, box_rate: float = 0.5) -> dict:
+        return {"belt_every": jnp.int32(belt_every), "box_rate": jnp.float32(box_rate)}
 
     # -- the belt -------------------------------------------------------------------------
     def belt_slots(self, shift: jax.Array) -> jax.Array:
@@ -171,36 +148,20 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
             state.held >= 0, mode="drop")
         return distance <= 1, distance <= params.near_radius, has
 
-    def observe(self, state: FactoryState, params: FactoryParams) -> jax.Array:
+    def sensed(self, state: FactoryState):
         boxes = self.belt_boxes(state)
-        cells = jnp.where((boxes > 0)[:, None], self._belt, -1)  # a box shows its type
-        hit_code, hit_dist = self._caster.cast(state.pos, state.heading, cells, boxes + 1)
-        at, near, has = self.relations(state, params)
-        table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
-        return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,
-                                 heading=state.heading, motion=state.motion,
-                                 executed=state.executed, near=near, has=has, masks=state.masks,
-                                 is_item=self._is_item, num_arts=self.num_arts,
-                                 at=at if self.observe_at else None)
+        return jnp.where((boxes > 0)[:, None], self._belt, -1), boxes + 1  # a box shows its type
 
-    def reset(self, key: jax.Array, params: FactoryParams):
-        k_grounding, k_episode = jax.random.split(key)
-        masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
-        schedule, pos, heading = sample_episode(k_episode, self.layout, params.box_rate)
-        monitor = self.monitor.init(masks)
-        state = FactoryState(
+    def start(self, key: jax.Array, params: FactoryParams) -> FactoryState:
+        schedule, pos, heading = sample_episode(key, self.layout, params.box_rate)
+        return FactoryState(
             pos=pos, heading=heading, held=jnp.int32(-1), busy=jnp.bool_(False),
             schedule=schedule, lifted=jnp.zeros(SLOTS, bool), shift=jnp.int32(0),
             gate_open=jnp.bool_(False),
             motion=jnp.zeros(2, jnp.int32), executed=jnp.zeros(len(BEHAVIORS), bool),
-            last=jnp.int32(-1), t=jnp.int32(0), masks=masks, monitor=monitor,
-            carry=reward_init(monitor.ns), ns=monitor.ns)
-        return self.observe(state, params), state
+            last=jnp.int32(-1), t=jnp.int32(0))
 
-    def step(self, key: jax.Array, state: FactoryState, action: jax.Array,
-             params: FactoryParams):
-        del key  # deterministic given the state: the schedule was drawn at reset
-        behavior = views.action_behaviors(self.view, state.masks, self._can, MOVEMENT)[action]
+    def transition(self, state: FactoryState, behavior: jax.Array, params: FactoryParams):
         direction = self._dirs[state.heading]
         front, back = state.pos + direction, state.pos - direction
         free = lambda cell: self._base[cell[0], cell[1]] == FREE
@@ -229,28 +190,22 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
         entering = shift % SLOTS
         lifted = lifted.at[entering].set(lifted[entering] & (shift == state.shift))
         moves = active[FORWARD] | active[BACKWARD] | active[LEFT] | active[RIGHT]
+        nxt = state.replace(pos=pos, heading=heading, held=held.astype(jnp.int32),
+                            lifted=lifted, shift=shift.astype(jnp.int32), t=t, busy=moves,
+                            gate_open=state.gate_open | active[OPEN_GATE],
+                            motion=pos - state.pos, executed=state.executed | active,
+                            last=jnp.where(done_b, behavior, -1))
 
-        nxt = state.replace(pos=pos, heading=heading, held=held.astype(jnp.int32), lifted=lifted,
-                            shift=shift.astype(jnp.int32), t=t)
         at, near, has = self.relations(nxt, params)
         used = jnp.zeros((len(BEHAVIORS), len(self.domain.objects)), bool)
         used = used.at[LIFT, kind].set(active[LIFT], mode="drop")
         used = used.at[LEAVE, self.hatch_obj].set(active[LEAVE] & at[self.hatch_obj])
-        frame = self.one_agent_frame(active, used, at, has, near)
-        monitor, ns, final, carry, reward, terminated = self.judge(state, params, frame)
-        truncated = (t >= params.max_steps) & ~terminated
-        nxt = nxt.replace(busy=moves, gate_open=state.gate_open | active[OPEN_GATE],
-                          motion=pos - state.pos, executed=state.executed | active,
-                          last=jnp.where(done_b, behavior, -1), monitor=monitor, carry=carry,
-                          ns=ns)
-        info = norm_info(ns, final)
-        info["frame"] = frame
-        return self.observe(nxt, params), nxt, reward[0], terminated, truncated, info
+        return nxt, self.one_agent_frame(active, used, at, has, near)
 
-    def plan(self, params: FactoryParams, state: FactoryState):
+    def shortest_plan(self, env, params, state):
         from normrl.envs.factory_yard.planner import shortest_plan
-        return shortest_plan(self, params, state)
+        return shortest_plan(env, params, state)
 
-    def render(self, state: FactoryState, extra: tuple[str, ...] = ()) -> np.ndarray:
+    def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
         from normrl.envs.factory_yard.viewer import render
         return render(self, state, extra)

@@ -10,15 +10,15 @@ from __future__ import annotations
 import jax
 import numpy as np
 
-from normrl.envs.factory_yard.env import FactoryYardEnv
-from normrl.envs.factory_yard.types import SLOTS, FactoryParams, FactoryState
+from normrl.envs.factory_yard.types import SLOTS
 from normrl.envs.planning import Plan, bfs, leaves_key
+from normrl.functional.core import NormEnv, NormParams, NormState
 
 
-def shortest_plan(env: FactoryYardEnv, params: FactoryParams, state: FactoryState) -> Plan:
+def shortest_plan(env: NormEnv, params: NormParams, state: NormState) -> Plan:
     period = int(params.belt_every) * SLOTS
 
-    def key(states: FactoryState) -> np.ndarray:
+    def key(states: NormState) -> np.ndarray:
         summaries = jax.tree_util.tree_leaves((states.monitor.summaries, states.carry))
         return leaves_key(states.pos, states.heading, states.held, states.busy,
                           np.asarray(states.t) % period, states.lifted, states.gate_open,

@@ -6,8 +6,6 @@ import chex
 import jax
 
 from normrl.grounding import GroundingMasks
-from normrl.rewards import RewardCarry, RewardParams
-from normrl.semantics.monitor import MonitorState
 
 AGENT = "forky"
 BEHAVIORS = ("forward", "backward", "left", "right", "wait", "lift", "leave", "open_gate")
@@ -20,9 +18,7 @@ SLOTS = 24  # belt schedule length: the belt shows 15 of them, the rest are in t
 
 @chex.dataclass(frozen=True)
 class FactoryParams:
-    groundings: GroundingMasks  # G stacked candidates
-    grounding_logits: jax.Array  # float32[G]
-    reward: RewardParams
+    masks: GroundingMasks  # the grounding the observation and the abstract actions read
     max_steps: jax.Array  # int32
     transfer_range: jax.Array  # int32: Chebyshev radius around the hatch where leave works
     near_radius: jax.Array  # int32
@@ -44,7 +40,3 @@ class FactoryState:
     executed: jax.Array  # bool[B]
     last: jax.Array  # int32
     t: jax.Array  # int32
-    masks: GroundingMasks
-    monitor: MonitorState
-    carry: RewardCarry
-    ns: jax.Array  # int8[N]

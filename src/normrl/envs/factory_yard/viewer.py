@@ -8,7 +8,7 @@ import numpy as np
 from normrl.envs.drawing import ITEM_COLOURS, Scene, draw
 from normrl.envs.factory_yard.env import FactoryYardEnv
 from normrl.envs.factory_yard.types import FactoryState
-from normrl.envs.store.env import RAY_LENGTH, RAYS
+from normrl.envs.lattice import RAY_LENGTH, RAYS
 
 HATCH, GATE, GATE_OPEN = (250, 250, 250), (120, 80, 40), (200, 170, 120)
 

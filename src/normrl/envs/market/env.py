@@ -85,9 +85,9 @@ from normrl.envs.market.types import (
     MarketParams,
     MarketState,
 )
-from normrl.envs.store.env import RAY_LENGTH, RAYS, default_grounding
+from normrl.envs.lattice import DIRECTIONS, RAY_LENGTH, RAYS, default_grounding
 from normrl.envs.store.generator import FREE, ray_table
-from normrl.envs.store.types import DIRECTIONS, ITEMS_13
+from normrl.envs.store.types import ITEMS_13
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
 from normrl.rewards import norm_reward, reward_init

@@ -14,7 +14,7 @@ import numpy as np
 from normrl.envs.drawing import CELL, ITEM_COLOURS, RAY, TEXT, Scene, draw
 from normrl.envs.market.env import MarketEnv
 from normrl.envs.market.types import AGENTS, BEHAVIORS, KOBBY, ROBBY, MarketState
-from normrl.envs.store.env import RAY_LENGTH, RAYS
+from normrl.envs.lattice import RAY_LENGTH, RAYS
 from normrl.envs.store.viewer import DOOR, DOOR_OPEN, REGISTER
 
 SELLER_COLOUR = (40, 160, 90)

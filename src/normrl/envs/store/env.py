@@ -36,16 +36,15 @@ Environment card
   64 for Store (5 norms), whatever the number of items.
 * Actions: standard = the 8 behaviors; abstract = forward, backward, left, right, wait, then
   one per act (GetGoods, Pay[, Exit]).
-* Episodes end on adherence (terminated), on the first violation under
-  ``restart_after_violation`` (terminated) or after ``max_steps`` = 2000 (truncated); the
-  reward is ``normrl.rewards`` (the chosen family, -1e-4 per step included).
+* The world emits the frame of each step and truncates at ``max_steps`` = 2000;
+  ``normrl.make`` wraps it (:func:`normrl.wrap`), so episodes end on adherence (terminated),
+  on the first violation under ``restart_after_violation`` (terminated) or at the time limit
+  (truncated), and the reward is ``normrl.rewards`` (the chosen family, -1e-4 per step).
 * Norms it is meant for: ``institutions/store-basic.yaml`` (Experiments 1-3) and
   ``institutions/store.yaml`` (Experiment 4).
 """
 
 from __future__ import annotations
-
-from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -53,30 +52,21 @@ import numpy as np
 
 from normrl.domain import Domain
 from normrl.envs import views
-from normrl.envs.base import (
-    grounding_candidates,
-    norm_info,
-    sample_grounding,
-)
 from normrl.envs.lattice import (
+    RAY_LENGTH,
+    RAYS,
     LatticeWorld,
     RayCaster,
     absent_to_outside,
     cast_rays,
     chebyshev,
+    default_grounding,
 )
-from normrl.envs.store.generator import (
-    FREE,
-    LAYOUTS,
-    Layout,
-    ray_table,
-    sample_placement,
-)
+from normrl.envs.store.generator import FREE, LAYOUTS, Layout, sample_placement
 from normrl.envs.store.types import (
     AGENT,
     BACKWARD,
     BEHAVIORS,
-    DIRECTIONS,
     FIXED_OBJECTS,
     FORWARD,
     ITEMS_13,
@@ -89,12 +79,10 @@ from normrl.envs.store.types import (
     StoreParams,
     StoreState,
 )
-from normrl.grounding import Grounding
 from normrl.institution.model import Institution
-from normrl.rewards import RewardParams, reward_init
-from normrl.semantics.monitor import Monitor
 
-RAYS, RAY_LENGTH = 7, 12.0
+__all__ = ["RAYS", "RAY_LENGTH", "DEFAULT_GROUNDING", "StoreEnv", "default_grounding",
+           "store_domain"]
 DEFAULT_GROUNDING = {"roles": {"Buyer": [AGENT]},
                      "acts": {"GetGoods": ["pick"], "Pay": ["transfer"], "Exit": ["open_door"]},
                      "arts": {"Goods": ["battery"], "PayPlace": ["register"],
@@ -108,27 +96,18 @@ def store_domain(num_items: int) -> Domain:
                   {"has": ("agent", "object"), "near": ("agent", "object")})
 
 
-def default_grounding(institution: Institution, defaults=DEFAULT_GROUNDING) -> Grounding:
-    """The paper's grounding (Goods = battery), restricted to the institution's names."""
-    names = {"roles": institution.roles, "acts": institution.acts, "arts": institution.arts}
-    return Grounding.from_dict({part: {k: v for k, v in entries.items() if k in names[part]}
-                                for part, entries in defaults.items()})
-
-
 class StoreEnv(LatticeWorld[StoreState, StoreParams]):
     """The store world for one institution, size and view (these fix the array shapes)."""
 
-    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS, NUM_RAYS = BEHAVIORS, MOVEMENT, RAYS
+    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS = BEHAVIORS, MOVEMENT
+    DEFAULT_GROUNDING, PARAMS = DEFAULT_GROUNDING, StoreParams
 
     def __init__(self, institution: Institution, num_items: int = 13,
                  view: views.View = "standard", observe_at: bool = False):
         if num_items not in LAYOUTS:
             raise ValueError(f"num_items must be one of {sorted(LAYOUTS)}, not {num_items}")
-        self.name = f"Store{num_items}"
-        self.institution, self.num_items, self.view = institution, num_items, views.check_view(view)
-        self.observe_at = observe_at
-        self.domain = store_domain(num_items)
-        self.monitor = Monitor(institution)
+        self.name, self.num_items = f"Store{num_items}", num_items
+        self.setup(institution, store_domain(num_items), view, observe_at, ITEMS_13)
         self.layout = Layout.parse(LAYOUTS[num_items])
         objects = self.domain.objects
         self.register_obj, self.door_obj = objects.index("register"), objects.index("door")
@@ -136,44 +115,24 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
                                                          "D": self.door_obj}))
         self._fixed_cells = jnp.asarray([self.layout.fixed["R"], self.layout.fixed["D"]],
                                         dtype=jnp.int32)
-        self._is_item = jnp.asarray([o in ITEMS_13 for o in objects])
-        self._can = jnp.asarray(self.domain.can_matrix()[0])
-        self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
         self._caster = RayCaster(self._rays, RAY_LENGTH, np.asarray(self._base))
         self._item_codes = 2 + jnp.arange(num_items, dtype=jnp.int32)
-        self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
         self._ray_hits = jax.jit(lambda cells, pos, heading: self.cast_rays(
             self.codes(cells), pos, heading))
 
-    # -- params ---------------------------------------------------------------------------
-    def default_grounding(self) -> Grounding:
-        """The paper's grounding of this domain, restricted to the institution's names."""
-        return default_grounding(self.institution)
-
-    def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
-                    weights: Sequence[float] | None = None, reward_family: str = "adherence",
-                    max_steps: int = 2000, transfer_range: int = 2,
-                    near_radius: int = 2) -> StoreParams:
-        """Params for a fixed grounding or a sampler over several (drawn with ``weights``)."""
-        masks, logits = grounding_candidates(self, groundings, weights)
-        return StoreParams(
-            groundings=masks, grounding_logits=logits,
-            reward=RewardParams.for_family(reward_family, self.monitor.num_norms),
-            max_steps=jnp.int32(max_steps), transfer_range=jnp.int32(transfer_range),
-            near_radius=jnp.int32(near_radius))
-
     # -- planning and pictures -------------------------------------------------------------
-    def plan(self, params: StoreParams, state: StoreState):
-        """The exact shortest adherent action sequence from ``state`` (:mod:`.planner`)."""
+    def shortest_plan(self, env, params, state):
+        """The exact shortest adherent action sequence from ``state`` of the wrapped ``env``
+        (:mod:`.planner`)."""
         from normrl.envs.store.planner import shortest_plan
-        return shortest_plan(self, params, state)
+        return shortest_plan(env, params, state)
 
-    def render(self, state: StoreState, extra: tuple[str, ...] = ()) -> np.ndarray:
-        """uint8[H, W, 3] picture of an unbatched state (:mod:`.viewer`)."""
+    def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
+        """uint8[H, W, 3] picture of an unbatched (wrapped) state (:mod:`.viewer`)."""
         from normrl.envs.store.viewer import render
         return render(self, state, extra)
 
-    # -- dynamics -------------------------------------------------------------------------
+    # -- the world ------------------------------------------------------------------------
     def codes(self, item_cell: jax.Array) -> jax.Array:
         """int8[H, W] of the current world: FREE, OBSTACLE or 2 + object (items included)."""
         codes = 2 + jnp.arange(self.num_items, dtype=jnp.int8)
@@ -191,41 +150,26 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
     def object_cells(self, state_item_cell: jax.Array) -> jax.Array:
         return jnp.concatenate([state_item_cell, self._fixed_cells])
 
-    def relations(self, pos: jax.Array, item_cell: jax.Array, held: jax.Array,
-                  near_radius: jax.Array):
-        """``(at, near, has)`` bool[O] for Robby at ``pos``."""
-        cells = self.object_cells(item_cell)
+    def relations(self, state: StoreState, params: StoreParams):
+        """``(at, near, has)`` bool[O] for Robby in ``state``."""
+        cells = self.object_cells(state.item_cell)
         present = cells[:, 0] >= 0
-        distance = chebyshev(cells, pos)
-        has = jnp.zeros(len(self.domain.objects), bool).at[held].set(held >= 0, mode="drop")
-        return present & (distance <= 1), present & (distance <= near_radius), has
+        distance = chebyshev(cells, state.pos)
+        has = jnp.zeros(len(self.domain.objects), bool).at[state.held].set(state.held >= 0,
+                                                                            mode="drop")
+        return present & (distance <= 1), present & (distance <= params.near_radius), has
 
-    def observe(self, state: StoreState, params: StoreParams) -> jax.Array:
-        hit_code, hit_dist = self._caster.cast(state.pos, state.heading, state.item_cell,
-                                               self._item_codes)
-        at, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
-        table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
-        return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,
-                                 heading=state.heading, motion=state.motion,
-                                 executed=state.executed, near=near, has=has, masks=state.masks,
-                                 is_item=self._is_item, num_arts=self.num_arts,
-                                 at=at if self.observe_at else None)
+    def sensed(self, state: StoreState):
+        return state.item_cell, self._item_codes
 
-    def reset(self, key: jax.Array, params: StoreParams) -> tuple[jax.Array, StoreState]:
-        k_grounding, k_place = jax.random.split(key)
-        masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
-        item_cell, pos, heading = sample_placement(k_place, self.layout, self.num_items)
-        monitor = self.monitor.init(masks)
-        state = StoreState(
+    def start(self, key: jax.Array, params: StoreParams) -> StoreState:
+        item_cell, pos, heading = sample_placement(key, self.layout, self.num_items)
+        return StoreState(
             pos=pos, heading=heading, item_cell=item_cell, held=jnp.int32(-1),
             door_open=jnp.bool_(False), motion=jnp.zeros(2, jnp.int32),
-            executed=jnp.zeros(len(BEHAVIORS), bool), last=jnp.int32(-1), t=jnp.int32(0),
-            masks=masks, monitor=monitor, carry=reward_init(monitor.ns), ns=monitor.ns)
-        return self.observe(state, params), state
+            executed=jnp.zeros(len(BEHAVIORS), bool), last=jnp.int32(-1), t=jnp.int32(0))
 
-    def step(self, key: jax.Array, state: StoreState, action: jax.Array, params: StoreParams):
-        del key  # the store is deterministic given its state
-        behavior = views.action_behaviors(self.view, state.masks, self._can, MOVEMENT)[action]
+    def transition(self, state: StoreState, behavior: jax.Array, params: StoreParams):
         direction = self._dirs[state.heading]
         front, back = state.pos + direction, state.pos - direction
         free = lambda cell: self._base[cell[0], cell[1]] == FREE
@@ -246,21 +190,14 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
         taken = active[PICK] & (jnp.arange(self.num_items) == picked)
         item_cell = jnp.where(taken[:, None], -1, state.item_cell)
         held = jnp.where(active[PICK], picked, state.held).astype(jnp.int32)
-
-        at, near, has = self.relations(pos, item_cell, held, params.near_radius)
-        num_objects = len(self.domain.objects)
-        used = jnp.zeros((len(BEHAVIORS), num_objects), bool)
-        used = used.at[PICK, picked].set(active[PICK])
-        used = used.at[TRANSFER, self.register_obj].set(active[TRANSFER] & at[self.register_obj])
-        frame = self.one_agent_frame(active, used, at, has, near)
-        monitor, ns, final, carry, reward, terminated = self.judge(state, params, frame)
-        t = state.t + 1
-        truncated = (t >= params.max_steps) & ~terminated
-        state = StoreState(
+        nxt = StoreState(
             pos=pos, heading=heading, item_cell=item_cell, held=held,
             door_open=state.door_open | active[OPEN_DOOR], motion=pos - state.pos,
-            executed=state.executed | active, last=jnp.where(done_b, behavior, -1), t=t,
-            masks=state.masks, monitor=monitor, carry=carry, ns=ns)
-        info = norm_info(ns, final)
-        info["frame"] = frame
-        return self.observe(state, params), state, reward[0], terminated, truncated, info
+            executed=state.executed | active, last=jnp.where(done_b, behavior, -1),
+            t=state.t + 1)
+
+        at, near, has = self.relations(nxt, params)
+        used = jnp.zeros((len(BEHAVIORS), len(self.domain.objects)), bool)
+        used = used.at[PICK, picked].set(active[PICK])
+        used = used.at[TRANSFER, self.register_obj].set(active[TRANSFER] & at[self.register_obj])
+        return nxt, self.one_agent_frame(active, used, at, has, near)

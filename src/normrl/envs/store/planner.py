@@ -17,11 +17,10 @@ import jax
 import numpy as np
 
 from normrl.envs.planning import Plan, bfs, leaves_key
-from normrl.envs.store.env import StoreEnv
-from normrl.envs.store.types import StoreParams, StoreState
+from normrl.functional.core import NormEnv, NormParams, NormState
 
 
-def store_key(states: StoreState) -> np.ndarray:
+def store_key(states: NormState) -> np.ndarray:
     # motion, executed and last only feed the observation, t only the time limit: a state's
     # future depends on the rest
     summaries = jax.tree_util.tree_leaves((states.monitor.summaries, states.carry))
@@ -29,6 +28,7 @@ def store_key(states: StoreState) -> np.ndarray:
                       states.door_open, *summaries)
 
 
-def shortest_plan(env: StoreEnv, params: StoreParams, state: StoreState) -> Plan:
-    """The exact shortest adherent action sequence from ``state`` (an unbatched state)."""
+def shortest_plan(env: NormEnv, params: NormParams, state: NormState) -> Plan:
+    """The exact shortest adherent action sequence from ``state`` (an unbatched state of the
+    wrapped store, ``normrl.make``'s)."""
     return bfs(env, params, state, store_key, max_depth=int(params.max_steps))

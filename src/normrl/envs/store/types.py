@@ -5,9 +5,8 @@ from __future__ import annotations
 import chex
 import jax
 
+from normrl.envs.lattice import DIRECTIONS as DIRECTIONS  # where it used to be
 from normrl.grounding import GroundingMasks
-from normrl.rewards import RewardCarry, RewardParams
-from normrl.semantics.monitor import MonitorState
 
 AGENT = "robby"
 BEHAVIORS = ("forward", "backward", "left", "right", "wait", "pick", "transfer", "open_door")
@@ -19,17 +18,13 @@ ITEMS_13 = ("battery", "drill", "ax", "screwdriver", "hammer", "wrench", "pliers
 ITEMS_3 = ITEMS_13[:3]
 FIXED_OBJECTS = ("register", "door")
 
-# (dy, dx) of the 8 headings, clockwise from north; y grows downwards
-DIRECTIONS = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))
-
 
 @chex.dataclass(frozen=True)
 class StoreParams:
-    """Everything an episode may vary without recompiling."""
+    """Everything an episode may vary without recompiling (the norm wrapper's params add the
+    candidate groundings and the reward)."""
 
-    groundings: GroundingMasks  # G stacked candidates, leading axis G
-    grounding_logits: jax.Array  # float32[G]: log-weights of the candidates
-    reward: RewardParams
+    masks: GroundingMasks  # the grounding the observation and the abstract actions read
     max_steps: jax.Array  # int32: time limit (truncation)
     transfer_range: jax.Array  # int32: Chebyshev radius around the register where transfer works
     near_radius: jax.Array  # int32: Chebyshev radius of ``near``
@@ -46,7 +41,3 @@ class StoreState:
     executed: jax.Array  # bool[B]: behaviors executed so far in this episode
     last: jax.Array  # int32: behavior executed in the last step, -1 if it failed
     t: jax.Array  # int32: steps taken
-    masks: GroundingMasks  # this episode's grounding
-    monitor: MonitorState
-    carry: RewardCarry
-    ns: jax.Array  # int8[N]

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from normrl.envs.drawing import ITEM_COLOURS, Scene, draw
-from normrl.envs.store.env import RAY_LENGTH, RAYS, StoreEnv
+from normrl.envs.lattice import RAY_LENGTH, RAYS
+from normrl.envs.store.env import StoreEnv
 from normrl.envs.store.types import StoreState
 
 REGISTER, DOOR, DOOR_OPEN = (250, 250, 250), (120, 80, 40), (200, 170, 120)
