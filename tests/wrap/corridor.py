@@ -95,3 +95,12 @@ def dict_labels(state, action, next_state, info):
     """The same labels as a plain mapping of class -> bool array."""
     frame = labels(state, action, next_state, info)
     return {cls: frame[cls] for cls in frame}
+
+
+def make_corridor(reward: str = "adherence", max_steps: int = 20):
+    """A ``module:factory`` for ``normrl train --env tests.wrap.corridor:make_corridor``."""
+    import normrl
+
+    env = normrl.wrap(Corridor(), INSTITUTION, DOMAIN, GROUNDING, labeling=labels,
+                      reward=reward)
+    return env, env.make_params(inner=Params(jnp.int32(max_steps)))

@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.errors import NormrlError
 from normrl.grounding import GroundingMasks
 
 State = TypeVar("State")
@@ -67,6 +68,25 @@ def sample_grounding(key: jax.Array, groundings: GroundingMasks,
     """One grounding from the stacked candidates, drawn with ``softmax(logits)``."""
     index = jax.random.categorical(key, logits)
     return GroundingMasks(*(jnp.take(m, index, axis=0) for m in groundings))
+
+
+class ProtocolError(NormrlError):
+    """An environment does not follow the functional reset/step protocol."""
+
+
+def split_step(out: Any, kind: str = "environment"):
+    """A 5- or 6-tuple step as ``(obs, state, reward, terminated, truncated, info)``:
+    gymnax's ``done`` counts as terminated. Anything else is one ProtocolError naming it."""
+    if not isinstance(out, tuple) or len(out) not in (5, 6):
+        got = f"a {len(out)}-tuple" if isinstance(out, tuple) else type(out).__name__
+        raise ProtocolError(f"{kind}.step returned {got}; expected (obs, state, reward, done, "
+                            "info) or (obs, state, reward, terminated, truncated, info)")
+    if len(out) == 5:
+        obs, state, reward, done, info = out
+        return obs, state, reward, jnp.asarray(done, bool), jnp.bool_(False), dict(info)
+    obs, state, reward, terminated, truncated, info = out
+    return (obs, state, reward, jnp.asarray(terminated, bool), jnp.asarray(truncated, bool),
+            dict(info))
 
 
 def norm_info(ns: jax.Array, final: jax.Array) -> Info:
@@ -145,7 +165,8 @@ class Environment(Generic[State, Params]):
 def batch_step_autoreset(env: Environment, key: jax.Array, states, actions: jax.Array,
                          params, reset_ratio: int = 1):
     """``vmap(step)`` over a batch (leading axis n, shared params), then fresh episodes for
-    the ones that ended, as :meth:`Environment.step_autoreset` does, but cheaper:
+    the ones that ended, as :meth:`Environment.step_autoreset` does, but cheaper (any
+    functional environment: a gymnax 5-tuple step comes back as the 6-tuple):
 
     * no reset is computed at all in a step where no episode ended (``lax.cond``);
     * with ``reset_ratio`` r > 1 only ``ceil(n / r)`` fresh episodes are drawn per step and
@@ -157,8 +178,9 @@ def batch_step_autoreset(env: Environment, key: jax.Array, states, actions: jax.
     """
     n = actions.shape[0]
     step_key, reset_key = jax.random.split(key)
-    obs, states, reward, terminated, truncated, info = jax.vmap(
-        env.step, (0, 0, 0, None))(jax.random.split(step_key, n), states, actions, params)
+    obs, states, reward, terminated, truncated, info = split_step(jax.vmap(
+        env.step, (0, 0, 0, None))(jax.random.split(step_key, n), states, actions, params),
+        type(env).__name__)
     done = terminated | truncated
     slots = -(-n // max(1, reset_ratio))
 

@@ -150,8 +150,14 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
          grounding: Grounding | dict | str | Path | None = None,
          goods: str | Sequence[str] | None = None, max_steps: int = 2000,
          observe_at: bool = False, **world: Any) -> tuple[Environment, Any]:
-    """Build a registered environment and its params (see the module docstring)."""
+    """Build a registered environment and its params (see the module docstring); a
+    ``module:factory`` name calls ``factory(...)`` with those of these options its signature
+    names, and must return ``(env, params)``."""
     name = name.removeprefix("normrl/")
+    if ":" in name:
+        return from_path(name, institution=institution, items=items, view=view, reward=reward,
+                         grounding=grounding, goods=goods, max_steps=max_steps,
+                         observe_at=observe_at, **world)
     entry = REGISTRY.get(name)
     if entry is not None and entry.make is not None:
         return entry.make(name, institution=institution or entry.institution, items=items,
@@ -167,3 +173,31 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
         groundings = [base.replace(arts={"Goods": g}) for g in names]
     params = env.make_params(groundings, reward_family=reward, max_steps=max_steps, **world)
     return env, params
+
+
+def from_path(path: str, **options: Any) -> tuple[Any, Any]:
+    """``(env, params)`` from ``factory(**options)`` of ``module:factory``; the options the
+    factory's signature does not name are left out (all of them go to a ``**kwargs``)."""
+    import importlib
+    import inspect
+
+    from normrl.errors import NormrlError
+
+    module_name, _, attribute = path.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise NormrlError(f"environment '{path}': cannot import module '{module_name}' "
+                          f"({exc})") from None
+    factory = getattr(module, attribute, None)
+    if not callable(factory):
+        raise NormrlError(f"environment '{path}': module '{module_name}' has no function "
+                          f"'{attribute}'")
+    parameters = inspect.signature(factory).parameters
+    if not any(p.kind == p.VAR_KEYWORD for p in parameters.values()):
+        options = {k: v for k, v in options.items() if k in parameters}
+    made = factory(**options)
+    if not (isinstance(made, tuple) and len(made) == 2):
+        raise NormrlError(f"environment '{path}': the factory returned "
+                          f"{type(made).__name__}; expected (env, params)")
+    return made

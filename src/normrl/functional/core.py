@@ -35,8 +35,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from normrl.envs.base import Environment, grounding_candidates, norm_info, sample_grounding
-from normrl.errors import NormrlError
+from normrl.envs.base import (
+    Environment,
+    ProtocolError,
+    grounding_candidates,
+    norm_info,
+    sample_grounding,
+    split_step,
+)
 from normrl.grounding import Grounding, GroundingMasks
 from normrl.rewards import RewardCarry, RewardParams, norm_reward, reward_init
 from normrl.semantics.monitor import Monitor, MonitorState
@@ -46,10 +52,6 @@ from normrl.functional.frame import FrameSpec, LabelingError, as_frame
 Labeling = Callable[[Any, Any, Any, dict], Any]
 _TRACE_ERRORS = (jax.errors.ConcretizationTypeError, jax.errors.TracerBoolConversionError,
                  jax.errors.TracerIntegerConversionError, jax.errors.TracerArrayConversionError)
-
-
-class ProtocolError(NormrlError):
-    """The inner environment does not follow the functional reset/step protocol."""
 
 
 class _ReadThrough:
@@ -129,22 +131,6 @@ def check_protocol(env: Any) -> None:
             raise ProtocolError(f"environment {kind}.{method} takes {len(positional)} "
                                 f"arguments ({', '.join(p.name for p in positional)}); "
                                 f"expected {method}({', '.join(args)})")
-
-
-def split_step(out: Any, kind: str):
-    """A 5- or 6-tuple step as ``(obs, state, reward, terminated, truncated, info)``; gymnax's
-    ``done`` counts as terminated."""
-    if not isinstance(out, tuple) or len(out) not in (5, 6):
-        got = f"a {len(out)}-tuple" if isinstance(out, tuple) else type(out).__name__
-        raise ProtocolError(f"environment {kind}.step returned {got}; expected (obs, state, "
-                            "reward, done, info) or (obs, state, reward, terminated, "
-                            "truncated, info)")
-    if len(out) == 5:
-        obs, state, reward, done, info = out
-        return obs, state, reward, jnp.asarray(done, bool), jnp.bool_(False), dict(info)
-    obs, state, reward, terminated, truncated, info = out
-    return obs, state, reward, jnp.asarray(terminated, bool), jnp.asarray(truncated, bool), \
-        dict(info)
 
 
 class NormEnv(Environment[NormState, NormParams]):
@@ -238,7 +224,7 @@ class NormEnv(Environment[NormState, NormParams]):
 
     def step(self, key: jax.Array, state: NormState, action: jax.Array, params: NormParams):
         out = self.env.step(key, state.inner, action, self._ground(params, state.masks))
-        obs, inner, reward, terminated, truncated, info = split_step(out, self._kind)
+        obs, inner, reward, terminated, truncated, info = split_step(out, f"environment {self._kind}")
         frame = self.label(state.inner, action, inner, info)
         monitor, ns, final = self.monitor.step(state.monitor, frame)
         carry, norm, ends = norm_reward(params.reward, state.carry, state.ns, ns,

@@ -22,7 +22,8 @@ from normrl.errors import NormrlError
 @dataclass(frozen=True)
 class TrainConfig:
     env: str = "Store3-v0"
-    """Environment id (Store-v0, Store3-v0, FactoryYard-v0)."""
+    """Environment id (Store-v0, Store3-v0, FactoryYard-v0) or module:factory, a function
+    returning (env, params)."""
     institution: str = "store-basic"
     """Institution: store-basic (3 norms), store (5 norms) or a YAML path."""
     view: Literal["standard", "abstract"] = "abstract"

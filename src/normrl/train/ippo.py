@@ -42,6 +42,7 @@ from normrl.train.ppo import (
     gae,
     init_vmapped,
     train_chunk_vmapped,
+    zero_stats,
 )
 
 
@@ -52,8 +53,6 @@ class MultiRunner(NamedTuple):
     obs: jax.Array  # float32[E, A, D]
     key: jax.Array
     update: jax.Array  # int32
-    episode_return: jax.Array  # float32[E, A]
-    episode_length: jax.Array  # int32[E]
 
 
 def _agent_major(x: jax.Array) -> jax.Array:
@@ -71,6 +70,9 @@ class IPPO:
         if config.recurrent:
             raise NormrlError("--recurrent is for single-agent training; the multi-agent "
                               "trainer (Exp 5) has feed-forward policies only")
+        from normrl.envs.log import logged
+
+        env = logged(env)
         self.config, self.env, self.env_params = config, env, env_params
         self.num_agents = int(env.num_agents)
         self.reset_ratio, self.shared = reset_ratio, shared
@@ -93,9 +95,7 @@ class IPPO:
             opt_state = jax.vmap(self.ppo.optimizer.init)(params)
         obs, env_state = jax.vmap(env.reset, in_axes=(0, None))(
             jax.random.split(env_key, c.num_envs), self.env_params)
-        return MultiRunner(params, opt_state, env_state, obs, key, jnp.int32(0),
-                           jnp.zeros((c.num_envs, self.num_agents), jnp.float32),
-                           jnp.zeros(c.num_envs, jnp.int32))
+        return MultiRunner(params, opt_state, env_state, obs, key, jnp.int32(0))
 
     def _inputs(self, obs: jax.Array) -> jax.Array:
         """[E, A, D] -> [A, E, D'] network inputs: own observation (+ role one-hot, shared)."""
@@ -121,23 +121,20 @@ class IPPO:
             merge = lambda x: jnp.swapaxes(x, 0, 1).reshape(
                 (x.shape[1], -1) + x.shape[3:])
             state = Runner(runner.params, runner.opt_state, None, None, learn_key,
-                           runner.update, None, None)
+                           runner.update)
             state, losses = self.ppo._learn(state, *jax.tree.map(
                 merge, (batch, advantages, targets)))
             losses = jax.tree.map(lambda v: jnp.broadcast_to(v, (self.num_agents,)), losses)
         else:
             state = Runner(runner.params, runner.opt_state, None, None,
                            jax.random.split(learn_key, self.num_agents),
-                           jnp.broadcast_to(runner.update, (self.num_agents,)), None, None)
+                           jnp.broadcast_to(runner.update, (self.num_agents,)))
             state, losses = jax.vmap(self.ppo._learn)(state, batch, advantages, targets)
         return runner._replace(params=state.params, opt_state=state.opt_state, key=key), losses
 
     def update(self, runner: MultiRunner, _=None):
         c, env = self.config, self.env
-        num_norms = self.ppo._num_norms()
-        zero = {"episodes": jnp.float32(0), "return": jnp.zeros(self.num_agents),
-                "length": jnp.float32(0), "adherence": jnp.float32(0),
-                "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms)}
+        zero = zero_stats(self.ppo._num_norms((self.num_agents,)), (self.num_agents,))
 
         def one_step(carry, _):
             runner, stats = carry
@@ -155,12 +152,8 @@ class IPPO:
             # the values come after the scan, in one critic pass (as in PPO.update)
             transition = Transition(inputs, action, log_prob, None, reward.T,
                                     jnp.broadcast_to(done, action.shape))
-            ep_return = runner.episode_return + reward
-            ep_length = runner.episode_length + 1
-            stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
-            runner = runner._replace(env_state=env_state, obs=obs, key=key,
-                                     episode_return=jnp.where(done[:, None], 0.0, ep_return),
-                                     episode_length=jnp.where(done, 0, ep_length))
+            stats = add_ended_episodes(stats, info)
+            runner = runner._replace(env_state=env_state, obs=obs, key=key)
             return (runner, stats), transition
 
         (runner, stats), batch = jax.lax.scan(one_step, (runner, zero), None, c.num_steps)

@@ -1,6 +1,8 @@
 """PPO in JAX (PureJaxRL style): a training run is one jit-compiled function of a key.
 
-    trainer = PPO(config, env, env_params)
+    runners, metrics = normrl.train.train(env, env_params, config, seeds=2)   # any env
+
+    trainer = PPO(config, env, env_params)              # any functional environment
     runner = trainer.init(key)                          # or jax.vmap(trainer.init)(keys)
     runner, metrics = trainer.train_chunk(runner, n)    # n updates inside one lax.scan
     runner, metrics = trainer.train(key)                # the whole run
@@ -10,6 +12,11 @@ rolls out ``num_envs × num_steps`` steps with auto-reset, computes GAE, and run
 ``epochs`` passes of shuffled minibatches. Episode end by the time limit is treated as
 termination (no bootstrap); with a 2000-step limit and a 1e-4 step penalty the bias is
 negligible and it keeps the rollout free of a second critic pass.
+
+The trainer knows no norms: it reads obs, reward and done; the episodes' return and length
+come from a :class:`~normrl.envs.log.LogWrapper`, and whatever per-episode norm statistics the
+environment's ``info`` holds at an episode's end (``adheres``, each norm's state ``ns``, as
+:func:`normrl.wrap` gives them) are averaged into the metrics.
 """
 
 from __future__ import annotations
@@ -33,8 +40,6 @@ class Runner(NamedTuple):
     obs: jax.Array
     key: jax.Array
     update: jax.Array  # int32: updates done
-    episode_return: jax.Array  # float32[E]: running return of each env's current episode
-    episode_length: jax.Array  # int32[E]
     # a recurrent policy's state (:mod:`normrl.train.ppo_recurrent`); empty pytrees otherwise,
     # so a feed-forward run's checkpoints hold the same arrays as before these fields
     memory: Any = ()  # float32[E, M]: the memory the next step starts from
@@ -58,8 +63,10 @@ def _scalar_reward(reward: jax.Array) -> jax.Array:
 
 class PPO:
     def __init__(self, config: TrainConfig, env, env_params):
+        from normrl.envs.log import logged
+
         self.config = config
-        self.env = env
+        self.env = logged(env)
         self.env_params = env_params
         c = config
         schedule = (optax.linear_schedule(c.lr, 0.0, c.num_updates * c.epochs * c.num_minibatches)
@@ -80,8 +87,7 @@ class PPO:
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(
             jax.random.split(env_key, c.num_envs), self.env_params)
         return Runner(params, self.optimizer.init(params), env_state, obs, key,
-                      jnp.int32(0), jnp.zeros(c.num_envs, jnp.float32),
-                      jnp.zeros(c.num_envs, jnp.int32), **policy_state)
+                      jnp.int32(0), **policy_state)
 
     # ---- one update ----------------------------------------------------------------------
     def update(self, runner: Runner, _=None):
@@ -118,19 +124,11 @@ class PPO:
             self.env, key, runner.env_state, action, self.env_params, self.config.reset_ratio)
         reward = _scalar_reward(reward).astype(jnp.float32)
         done = terminated | truncated
-        ep_return = runner.episode_return + reward
-        ep_length = runner.episode_length + 1
-        stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
-        runner = runner._replace(env_state=env_state, obs=obs,
-                                 episode_return=jnp.where(done, 0.0, ep_return),
-                                 episode_length=jnp.where(done, 0, ep_length))
-        return runner, stats, reward, done
+        stats = add_ended_episodes(stats, info)
+        return runner._replace(env_state=env_state, obs=obs), stats, reward, done
 
     def _zero_stats(self) -> dict:
-        num_norms = self._num_norms()
-        return {"episodes": jnp.float32(0), "return": jnp.float32(0),
-                "length": jnp.float32(0), "adherence": jnp.float32(0),
-                "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms)}
+        return zero_stats(self._num_norms())
 
     def _entropy_coef(self, runner: Runner):
         c = self.config
@@ -138,9 +136,9 @@ class PPO:
             return c.entropy * (1.0 - runner.update.astype(jnp.float32) / c.num_updates)
         return c.entropy
 
-    def _num_norms(self) -> int:
-        num_norms = getattr(self.env, "num_norms", None)
-        return int(num_norms if num_norms is not None else self.env.monitor.num_norms)
+    def _num_norms(self, action_shape: tuple[int, ...] = ()) -> int:
+        """The length of ``info["ns"]`` (0 when the environment reports no norms)."""
+        return info_norms(self.env, self.env_params, action_shape)
 
     def _learn(self, runner: Runner, batch: Transition, advantages, targets):
         c = self.config
@@ -218,20 +216,40 @@ def update_metrics(stats: dict, losses: dict) -> dict:
     }
 
 
-def add_ended_episodes(stats: dict, done, episode_return, episode_length, info) -> dict:
-    """Add the episodes that ended this step to the running sums of an update's metrics.
-    ``episode_return`` is [E] (one agent) or [E, A] (per agent, summed per agent)."""
-    ended = done.astype(jnp.float32)
+def info_norms(env, env_params, action_shape: tuple[int, ...] = ()) -> int:
+    """How many norm states ``env``'s step reports in ``info["ns"]``, from its shapes alone."""
+    key = jax.random.key(0)
+    _, state = jax.eval_shape(env.reset, key, env_params)
+    action = jax.ShapeDtypeStruct(action_shape, jnp.int32)
+    info = jax.eval_shape(env.step, key, state, action, env_params)[-1]
+    return int(info["ns"].shape[-1]) if "ns" in info else 0
+
+
+def zero_stats(num_norms: int, return_shape: tuple[int, ...] = ()) -> dict:
+    return {"episodes": jnp.float32(0), "return": jnp.zeros(return_shape, jnp.float32),
+            "length": jnp.float32(0), "adherence": jnp.float32(0),
+            "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms)}
+
+
+def add_ended_episodes(stats: dict, info: dict) -> dict:
+    """Add the episodes that ended this step (a :class:`~normrl.envs.log.LogWrapper`'s
+    ``info``, batched [E]) to the running sums of an update's metrics. Their return is [E]
+    (one agent) or [E, A] (summed per agent); ``adheres`` and ``ns`` count where the info has
+    them."""
+    ended = info["returned_episode"].astype(jnp.float32)
+    episode_return = info["episode_return"]
     per_env = ended.reshape(ended.shape + (1,) * (episode_return.ndim - 1))
-    ns = info["ns"]
-    return {
-        "episodes": stats["episodes"] + ended.sum(),
-        "return": stats["return"] + (episode_return * per_env).sum(0),
-        "length": stats["length"] + (episode_length * ended).sum(),
-        "adherence": stats["adherence"] + (info["adheres"] * ended).sum(),
-        "fulfilled": stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0),
-        "violated": stats["violated"] + ((ns == 2) * ended[:, None]).sum(0),
-    }
+    stats = dict(stats,
+                 episodes=stats["episodes"] + ended.sum(),
+                 length=stats["length"] + (info["episode_length"] * ended).sum())
+    stats["return"] = stats["return"] + (episode_return * per_env).sum(0)
+    if "adheres" in info:
+        stats["adherence"] = stats["adherence"] + (info["adheres"] * ended).sum()
+    if "ns" in info:
+        ns = info["ns"]
+        stats["fulfilled"] = stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0)
+        stats["violated"] = stats["violated"] + ((ns == 2) * ended[:, None]).sum(0)
+    return stats
 
 
 def gae(batch: Transition, last_value: jax.Array, gamma: float, lam: float):
@@ -278,3 +296,16 @@ def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int, mesh=No
 @partial(jax.jit, static_argnums=0)
 def init_vmapped(trainer: PPO, keys: jax.Array) -> Runner:
     return over_seeds(trainer.init, keys)
+
+
+def train(env, env_params, config: TrainConfig | None = None, seeds: int = 1):
+    """Train PPO on any functional environment (for instance one :func:`normrl.wrap` made),
+    every seed at once: ``(runners, metrics)``, each with a leading seed axis and the metrics
+    with an update axis after it. The config's ``env``, ``institution``, ``view`` and such
+    are not read: the environment is the one given."""
+    from normrl.train.ppo_recurrent import RecurrentPPO
+
+    config = (config or TrainConfig()).validate()
+    trainer = (RecurrentPPO if config.recurrent else PPO)(config, env, env_params)
+    runners = init_vmapped(trainer, jax.random.split(jax.random.key(config.seed), seeds))
+    return train_chunk_vmapped(trainer, runners, config.num_updates)
