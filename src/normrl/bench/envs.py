@@ -1,6 +1,18 @@
 """Environment + monitor steps/s: a jitted ``lax.scan`` over ``batch_step_autoreset`` with
 random actions, compilation timed apart. Each step is a world step of every environment, the
-monitor's update, the norm reward and the observation."""
+monitor's update, the norm reward and the observation.
+
+Side by side in the same run:
+
+* each lattice world through the norm wrapper (``normrl.make``) and alone (the label-emitting
+  world, whose frame nobody reads): what the norm layer costs;
+* a plain JAX environment (gymnax's protocol, :mod:`normrl.bench.plain`) raw and wrapped with a
+  3-norm institution (target: wrapped >= 0.7 x raw).
+
+``python -m normrl.bench.envs --before SRC`` times the registered worlds of this checkout and
+of the source tree ``SRC`` (another checkout's ``src``) in alternating child processes, for a
+before/after comparison of a change to the environments.
+"""
 
 from __future__ import annotations
 
@@ -11,18 +23,17 @@ from typing import Any
 # (key in the JSON, environment id, make() keywords)
 SETUPS = (("store", "Store-v0", {}), ("store3", "Store3-v0", {}),
           ("factory", "FactoryYard-v0", {}), ("market", "Market-v0", {}))
+WRAPPED_WORLDS = SETUPS[:3]
 
 
-def env_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
-                   reset_ratio: int = 1, **make_kwargs) -> dict[str, Any]:
+def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
+               reset_ratio: int = 1, agents: int = 1) -> dict[str, Any]:
+    """Steps/s of any functional environment at ``num_envs``, random actions, auto-reset."""
     import jax
 
     from normrl.envs.base import batch_step_autoreset
-    from normrl.envs.registry import make
 
-    env, params = make(env_id, **make_kwargs)
-    agents = int(getattr(env, "num_agents", 1))
-    action_shape = (num_envs, agents) if env_id == "Market-v0" else (num_envs,)
+    action_shape = (num_envs, agents) if agents > 1 else (num_envs,)
 
     @jax.jit
     def run(key):
@@ -47,9 +58,44 @@ def env_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats:
         start = time.perf_counter()
         run(jax.random.key(i + 1)).block_until_ready()
         times.append(time.perf_counter() - start)
-    best = min(times)
-    return {"env": env_id, "num_envs": num_envs, "steps": steps, "agents": agents,
-            "compile_s": compile_s, "times_s": times, "steps_per_s": num_envs * steps / best}
+    return {"num_envs": num_envs, "steps": steps, "agents": agents, "compile_s": compile_s,
+            "times_s": times, "steps_per_s": num_envs * steps / min(times)}
+
+
+def env_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
+                   reset_ratio: int = 1, **make_kwargs) -> dict[str, Any]:
+    from normrl.envs.registry import make
+
+    env, params = make(env_id, **make_kwargs)
+    agents = int(getattr(env, "num_agents", 1))
+    return {"env": env_id, **throughput(env, params, num_envs, steps, repeats, reset_ratio,
+                                        agents)}
+
+
+def world_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
+                     **make_kwargs) -> dict[str, Any]:
+    """The label-emitting world of ``env_id`` alone, without the norm wrapper."""
+    from normrl.envs.registry import make
+
+    env, params = make(env_id, **make_kwargs)
+    return {"env": env_id, **throughput(env.env, params.inner, num_envs, steps, repeats)}
+
+
+def plain_versus_wrapped(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
+                         rounds: int = 3) -> dict[str, Any]:
+    """Cart-pole raw and wrapped with a 3-norm institution, interleaved, best of each."""
+    from normrl.bench.plain import wrapped
+
+    raw, raw_params, env, params = wrapped()
+    best = {"raw": 0.0, "wrapped": 0.0}
+    for _ in range(rounds):
+        best["raw"] = max(best["raw"], throughput(raw, raw_params, num_envs, steps,
+                                                  repeats)["steps_per_s"])
+        best["wrapped"] = max(best["wrapped"], throughput(env, params, num_envs, steps,
+                                                          repeats)["steps_per_s"])
+    return {"env": "CartPole (plain JAX, gymnax protocol)", "norms": env.num_norms,
+            "num_envs": num_envs, "raw_steps_per_s": best["raw"],
+            "wrapped_steps_per_s": best["wrapped"], "ratio": best["wrapped"] / best["raw"]}
 
 
 def env_section(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
@@ -63,4 +109,65 @@ def env_section(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
         figures[f"{key}_steps_per_s"] = run["steps_per_s"]
         log(f"{env_id:>15}: {run['steps_per_s']:>12,.0f} env steps/s at {num_envs} envs "
             f"(compile {run['compile_s']:.1f} s)")
+    for key, env_id, kwargs in WRAPPED_WORLDS:
+        world = world_throughput(env_id, num_envs, steps, repeats, **kwargs)
+        ratio = figures[f"{key}_steps_per_s"] / world["steps_per_s"]
+        figures[f"{key}_world_steps_per_s"] = world["steps_per_s"]
+        figures[f"{key}_wrapped_over_world"] = ratio
+        log(f"{env_id:>15}: world alone {world['steps_per_s']:>12,.0f} steps/s; wrapped / "
+            f"alone {ratio:.2f}")
+    plain = plain_versus_wrapped(num_envs, steps, repeats)
+    figures["plain"] = plain
+    figures["plain_raw_steps_per_s"] = plain["raw_steps_per_s"]
+    figures["plain_wrapped_steps_per_s"] = plain["wrapped_steps_per_s"]
+    figures["plain_wrapped_ratio"] = plain["ratio"]
+    log(f"{plain['env']}: raw {plain['raw_steps_per_s']:,.0f} steps/s, wrapped with "
+        f"{plain['norms']} norms {plain['wrapped_steps_per_s']:,.0f} steps/s, ratio "
+        f"{plain['ratio']:.2f} at {num_envs} envs")
     return figures
+
+
+def _child(src: str, env_id: str, num_envs: int, steps: int, repeats: int) -> float:
+    """Steps/s of ``env_id`` measured in a child process that imports normrl from ``src``."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = ("import json, sys; from normrl.bench.envs import env_throughput; "
+            f"print(json.dumps(env_throughput({env_id!r}, {num_envs}, {steps}, {repeats})))")
+    env = dict(os.environ, PYTHONPATH=src)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True, cwd=src)
+    return json.loads(out.stdout.strip().splitlines()[-1])["steps_per_s"]
+
+
+def before_after(before_src: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
+                 rounds: int = 2, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Each lattice world of this checkout and of ``before_src``, alternating, best of
+    ``rounds`` child processes each: ``{key: {before, after, ratio}}``."""
+    from pathlib import Path
+
+    after_src = str(Path(__file__).resolve().parents[2])
+    figures: dict[str, Any] = {}
+    for key, env_id, _ in WRAPPED_WORLDS:
+        best = {"before": 0.0, "after": 0.0}
+        for _ in range(rounds):
+            for side, src in (("before", before_src), ("after", after_src)):
+                best[side] = max(best[side], _child(src, env_id, num_envs, steps, repeats))
+        figures[key] = dict(best, ratio=best["after"] / best["before"])
+        log(f"{env_id:>15}: before {best['before']:>12,.0f}  after {best['after']:>12,.0f} "
+            f"steps/s at {num_envs} envs, after / before {figures[key]['ratio']:.3f}")
+    return figures
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", required=True, help="the other checkout's src directory")
+    parser.add_argument("--envs", type=int, default=4096)
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--rounds", type=int, default=2)
+    args = parser.parse_args()
+    before_after(args.before, args.envs, args.steps, rounds=args.rounds)

@@ -65,7 +65,10 @@ def grounding_candidates(env: Environment, groundings, weights=None):
 
 def sample_grounding(key: jax.Array, groundings: GroundingMasks,
                      logits: jax.Array) -> GroundingMasks:
-    """One grounding from the stacked candidates, drawn with ``softmax(logits)``."""
+    """One grounding from the stacked candidates, drawn with ``softmax(logits)`` (G is a
+    shape, so a fixed grounding, G = 1, skips the draw without a second program)."""
+    if logits.shape[0] == 1:
+        return GroundingMasks(*(m[0] for m in groundings))
     index = jax.random.categorical(key, logits)
     return GroundingMasks(*(jnp.take(m, index, axis=0) for m in groundings))
 
