@@ -5,7 +5,9 @@
     obs, state, reward, terminated, truncated, info = env.step(key, state, action, params)
 
 ``state`` and ``params`` are JAX pytrees, so ``reset`` and ``step`` jit and vmap over keys,
-states and params alike. ``info`` always carries
+states and params alike. A gymnax 5-tuple step ``(obs, state, reward, done, info)`` is read as
+the 6-tuple with ``done`` as terminated (:func:`split_step`). An environment with an
+institution (``normrl.make``'s, or any inside :func:`normrl.wrap`) has in ``info``
 
 * ``ns`` int8[N]: each norm's state after the step (0 n, 1 f, 2 v),
 * ``cost`` int32: the number of norms in v (for constrained RL),
@@ -16,7 +18,8 @@ states and params alike. ``info`` always carries
 fresh episode in the same call when one ends, returning the new episode's first observation and
 the ended episode's last one in ``info["final_obs"]``.
 
-The grounding of an episode is data: ``params.groundings`` holds G candidate groundings
+The grounding of an episode is data: the norm wrapper's ``params.groundings`` holds G
+candidate groundings
 (stacked :class:`~normrl.grounding.GroundingMasks`) and ``params.grounding_logits`` their
 log-weights; ``reset`` draws one per episode. Changing the candidates or their weights (same G)
 never recompiles; a fixed grounding is G = 1.
