@@ -215,3 +215,12 @@ def test_an_inadmissible_grounding_is_refused_at_wrap_time():
                                "Pay": ["pay"]}, "arts": {"Goods": ["shelf"], "PayPlace": ["door"]}})
     with pytest.raises(normrl.GroundingError, match="door"):
         normrl.wrap(Corridor(), INSTITUTION, DOMAIN, bad, labeling=labels)
+
+
+def test_a_gymnax_style_optional_params_argument_is_accepted():
+    class OptionalParams(Corridor):
+        def step(self, key, state, action, params=None):
+            return super().step(key, state, action, params)
+
+    env = normrl.wrap(OptionalParams(), INSTITUTION, DOMAIN, GROUNDING, labeling=labels)
+    assert env.num_actions == 4

@@ -120,14 +120,15 @@ def check_protocol(env: Any) -> None:
                                 "functional environment needs reset(key, params) -> (obs, "
                                 "state) and step(key, state, action, params)")
         try:
-            positional = [p for p in inspect.signature(fn).parameters.values()
-                          if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
-                          and p.default is p.empty]
-            varargs = any(p.kind == p.VAR_POSITIONAL
-                          for p in inspect.signature(fn).parameters.values())
+            parameters = list(inspect.signature(fn).parameters.values())
         except (TypeError, ValueError):
             continue
-        if not varargs and len(positional) != len(args):
+        positional = [p for p in parameters
+                      if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+        required = [p for p in positional if p.default is p.empty]
+        varargs = any(p.kind == p.VAR_POSITIONAL for p in parameters)
+        # gymnax gives ``params`` a default: it may be optional, but it must be there
+        if len(required) > len(args) or (len(positional) < len(args) and not varargs):
             raise ProtocolError(f"environment {kind}.{method} takes {len(positional)} "
                                 f"arguments ({', '.join(p.name for p in positional)}); "
                                 f"expected {method}({', '.join(args)})")
