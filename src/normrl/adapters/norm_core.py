@@ -20,11 +20,9 @@ import numpy as np
 
 from normrl.domain import ENTITY_KINDS, Domain
 from normrl.errors import TrajectoryError
-from normrl.grounding import Grounding, load_grounding
-from normrl.institution import Institution, load_institution
 from normrl.semantics.reference import FULFILLED, STATE_LETTERS, VIOLATED
 from normrl.semantics.timeline import frame_from_atoms
-from normrl.setting import Setting, load_setting
+from normrl.setting import Setting, resolve_setting  # noqa: F401 - the adapters import it from here
 
 NO_REWARD = "none"
 BACKENDS = ("numpy", "jax")
@@ -33,33 +31,6 @@ PathLike = str | os.PathLike
 
 class LabelingError(TrajectoryError):
     """A labeling function returned something that is not a frame of the domain."""
-
-
-def resolve_setting(*parts: Any) -> Setting:
-    """A Setting from a Setting, file paths (any split), or institution, domain, grounding."""
-    if len(parts) == 1 and isinstance(parts[0], Setting):
-        return parts[0]
-    if parts and all(isinstance(p, PathLike) for p in parts):
-        return load_setting(*parts)
-    if len(parts) != 3:
-        raise TypeError("expected a Setting, the paths of setting files, or an institution, a "
-                        f"domain and a grounding (objects or paths); got {len(parts)} arguments")
-    institution, domain, grounding = parts
-    if isinstance(institution, PathLike):
-        institution = load_institution(institution)
-    if isinstance(domain, PathLike):
-        from normrl.domain import load_domain
-
-        domain = load_domain(domain)
-    if isinstance(grounding, PathLike):
-        grounding = load_grounding(grounding)
-    elif isinstance(grounding, Mapping):
-        grounding = Grounding.from_dict(grounding)
-    for value, kind in ((institution, Institution), (domain, Domain), (grounding, Grounding)):
-        if not isinstance(value, kind):
-            raise TypeError(f"expected a {kind.__name__} or its file's path, got "
-                            f"{type(value).__name__}")
-    return Setting(institution, domain, grounding)
 
 
 def _preview(value: Any, limit: int = 200) -> str:

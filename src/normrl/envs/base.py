@@ -5,7 +5,9 @@
     obs, state, reward, terminated, truncated, info = env.step(key, state, action, params)
 
 ``state`` and ``params`` are JAX pytrees, so ``reset`` and ``step`` jit and vmap over keys,
-states and params alike. ``info`` always carries
+states and params alike. A gymnax 5-tuple step ``(obs, state, reward, done, info)`` is read as
+the 6-tuple with ``done`` as terminated (:func:`split_step`). An environment with an
+institution (``normrl.make``'s, or any inside :func:`normrl.wrap`) has in ``info``
 
 * ``ns`` int8[N]: each norm's state after the step (0 n, 1 f, 2 v),
 * ``cost`` int32: the number of norms in v (for constrained RL),
@@ -16,7 +18,8 @@ states and params alike. ``info`` always carries
 fresh episode in the same call when one ends, returning the new episode's first observation and
 the ended episode's last one in ``info["final_obs"]``.
 
-The grounding of an episode is data: ``params.groundings`` holds G candidate groundings
+The grounding of an episode is data: the norm wrapper's ``params.groundings`` holds G
+candidate groundings
 (stacked :class:`~normrl.grounding.GroundingMasks`) and ``params.grounding_logits`` their
 log-weights; ``reset`` draws one per episode. Changing the candidates or their weights (same G)
 never recompiles; a fixed grounding is G = 1.
@@ -32,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.errors import NormrlError
 from normrl.grounding import GroundingMasks
 
 State = TypeVar("State")
@@ -64,9 +68,31 @@ def grounding_candidates(env: Environment, groundings, weights=None):
 
 def sample_grounding(key: jax.Array, groundings: GroundingMasks,
                      logits: jax.Array) -> GroundingMasks:
-    """One grounding from the stacked candidates, drawn with ``softmax(logits)``."""
+    """One grounding from the stacked candidates, drawn with ``softmax(logits)`` (G is a
+    shape, so a fixed grounding, G = 1, skips the draw without a second program)."""
+    if logits.shape[0] == 1:
+        return GroundingMasks(*(m[0] for m in groundings))
     index = jax.random.categorical(key, logits)
     return GroundingMasks(*(jnp.take(m, index, axis=0) for m in groundings))
+
+
+class ProtocolError(NormrlError):
+    """An environment does not follow the functional reset/step protocol."""
+
+
+def split_step(out: Any, kind: str = "environment"):
+    """A 5- or 6-tuple step as ``(obs, state, reward, terminated, truncated, info)``:
+    gymnax's ``done`` counts as terminated. Anything else is one ProtocolError naming it."""
+    if not isinstance(out, tuple) or len(out) not in (5, 6):
+        got = f"a {len(out)}-tuple" if isinstance(out, tuple) else type(out).__name__
+        raise ProtocolError(f"{kind}.step returned {got}; expected (obs, state, reward, done, "
+                            "info) or (obs, state, reward, terminated, truncated, info)")
+    if len(out) == 5:
+        obs, state, reward, done, info = out
+        return obs, state, reward, jnp.asarray(done, bool), jnp.bool_(False), dict(info)
+    obs, state, reward, terminated, truncated, info = out
+    return (obs, state, reward, jnp.asarray(terminated, bool), jnp.asarray(truncated, bool),
+            dict(info))
 
 
 def norm_info(ns: jax.Array, final: jax.Array) -> Info:
@@ -145,7 +171,8 @@ class Environment(Generic[State, Params]):
 def batch_step_autoreset(env: Environment, key: jax.Array, states, actions: jax.Array,
                          params, reset_ratio: int = 1):
     """``vmap(step)`` over a batch (leading axis n, shared params), then fresh episodes for
-    the ones that ended, as :meth:`Environment.step_autoreset` does, but cheaper:
+    the ones that ended, as :meth:`Environment.step_autoreset` does, but cheaper (any
+    functional environment: a gymnax 5-tuple step comes back as the 6-tuple):
 
     * no reset is computed at all in a step where no episode ended (``lax.cond``);
     * with ``reset_ratio`` r > 1 only ``ceil(n / r)`` fresh episodes are drawn per step and
@@ -157,8 +184,9 @@ def batch_step_autoreset(env: Environment, key: jax.Array, states, actions: jax.
     """
     n = actions.shape[0]
     step_key, reset_key = jax.random.split(key)
-    obs, states, reward, terminated, truncated, info = jax.vmap(
-        env.step, (0, 0, 0, None))(jax.random.split(step_key, n), states, actions, params)
+    obs, states, reward, terminated, truncated, info = split_step(jax.vmap(
+        env.step, (0, 0, 0, None))(jax.random.split(step_key, n), states, actions, params),
+        type(env).__name__)
     done = terminated | truncated
     slots = -(-n // max(1, reset_ratio))
 
