@@ -10,8 +10,8 @@ and the labeling function ``labeling(state, action, next_state, info) -> Frame``
 which state variables hold after the step. The wrapped environment has normrl's protocol
 (:mod:`normrl.envs.base`, the 6-tuple step; :meth:`NormEnv.gymnax_step` gives the 5-tuple):
 each step runs the inner step, the labeling, the monitor, the norm reward
-(:mod:`normrl.rewards`) and the endings, and adds ``ns``, ``cost``, ``adheres`` and ``final`` to
-the inner ``info``.
+(:mod:`normrl.rewards`) and the endings, and adds ``ns``, ``cost``, ``cost_vector`` (int32[N],
+1 where the norm is in v; it sums to ``cost``), ``adheres`` and ``final`` to the inner ``info``.
 
 The state is :class:`NormState` (the inner state, the episode's grounding, the monitor, the
 reward carry) and the params :class:`NormParams` (the inner params, G candidate groundings with
@@ -42,6 +42,7 @@ from normrl.rewards import RewardCarry, RewardParams, norm_reward, reward_init
 from normrl.semantics.monitor import Monitor, MonitorState
 from normrl.setting import resolve_setting
 from normrl.functional.frame import FrameSpec, LabelingError, as_frame
+from normrl.functional.shield import VIOLATED
 
 Labeling = Callable[[Any, Any, Any, dict], Any]
 _TRACE_ERRORS = (jax.errors.ConcretizationTypeError, jax.errors.TracerBoolConversionError,
@@ -243,7 +244,7 @@ class NormEnv(Environment[NormState, NormParams]):
         terminated = terminated | ends
         truncated = truncated & ~terminated
         state = NormState(inner=inner, masks=state.masks, monitor=monitor, carry=carry, ns=ns)
-        info.update(norm_info(ns, final))
+        info.update(norm_info(ns, final), cost_vector=(ns == VIOLATED).astype(jnp.int32))
         return self._observe(obs, ns), state, self._add_reward(reward, norm), terminated, \
             truncated, info
 

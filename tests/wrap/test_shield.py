@@ -1,0 +1,173 @@
+"""The one-step shield on wrapped functional environments: its mask is the monitor's verdict on
+each action, a policy that uses it commits no violation it can prevent (and the same policy
+without it does), and where every action violates it allows all and says so."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import normrl
+from normrl.envs.base import batch_step_autoreset
+from normrl.functional import Shield, Shielded, ShieldError
+from normrl.functional.shield import new_violations, step_keys
+from normrl.train.masking import masked_logits
+from tests.wrap.corridor import DOMAIN, GROUNDING, INSTITUTION, LENGTH, PAY, TAKE, Corridor, labels
+from tests.wrap.shield_worlds import GATE, RIGHT, STAY, turnstile, two_walkers
+
+KEY = jax.random.key(0)
+ENVS, STEPS = 64, 40
+
+
+def corridor():
+    return normrl.wrap(Corridor(), INSTITUTION, DOMAIN, GROUNDING, labeling=labels)
+
+
+def rollout(env, params, key=KEY):
+    """A uniform random policy on ENVS environments for STEPS steps with auto-reset, masked by
+    the shield where ``shielded``: the violations committed per norm and the fallback count."""
+    shield = Shield(env)
+    _, states = env.jit_batch_reset(jax.random.split(key, ENVS), params)
+
+    @jax.jit
+    def run(shielded):
+        def body(carry, key):
+            states, committed, fallbacks = carry
+            action_key, step_key = jax.random.split(key)
+            mask, fallback = jax.vmap(shield.mask, (0, 0, None))(step_keys(step_key, ENVS),
+                                                                 states, params)
+            mask = mask | ~shielded
+            actions = jax.random.categorical(
+                action_key, masked_logits(jnp.zeros((ENVS, env.num_actions)), mask))
+            _, nxt, _, _, _, info = batch_step_autoreset(env, step_key, states, actions, params)
+            committed = committed + new_violations(states.ns, info["ns"]).sum(0)
+            return (nxt, committed, fallbacks + (fallback & shielded).sum()), None
+
+        init = (states, jnp.zeros(env.num_norms, jnp.int32), jnp.int32(0))
+        return jax.lax.scan(body, init, jax.random.split(key, STEPS))[0][1:]
+
+    return [tuple(map(np.asarray, run(jnp.bool_(s)))) for s in (False, True)]
+
+
+def test_the_mask_is_the_monitors_verdict_on_each_action():
+    env = corridor()
+    params = env.make_params()
+    shield = Shield(env)
+
+    @jax.jit
+    def check(key):
+        """States reached by random actions; per state the mask and each action's outcome."""
+        _, states = jax.vmap(env.reset, (0, None))(jax.random.split(key, ENVS), params)
+
+        def body(states, key):
+            mask, fallback = jax.vmap(shield.mask, (0, 0, None))(step_keys(key, ENVS), states,
+                                                                 params)
+
+            def outcome(state, step_key):
+                info = jax.vmap(lambda a: env.step(step_key, state, a, params)[5])(
+                    jnp.arange(env.num_actions))
+                return jnp.any(new_violations(state.ns, info["ns"]), -1)
+
+            violates = jax.vmap(outcome)(states, step_keys(key, ENVS))
+            actions = jax.random.randint(key, (ENVS,), 0, env.num_actions)
+            states = batch_step_autoreset(env, key, states, actions, params)[1]
+            return states, (mask, fallback, violates)
+
+        return jax.lax.scan(body, states, jax.random.split(key, 12))[1]
+
+    mask, fallback, violates = map(np.asarray, check(KEY))
+    np.testing.assert_array_equal(mask, ~violates | fallback[..., None])
+    assert violates.any() and not fallback.any()
+
+
+def test_paying_before_taking_is_masked_and_allowed_after():
+    env = corridor()
+    params = env.make_params()
+    mask_of = jax.jit(Shield(env).mask)
+    _, state = env.reset(KEY, params)
+    mask, _ = mask_of(KEY, state, params)
+    assert np.asarray(mask).tolist() == [True, True, True, False]  # pay first: before() is v
+    for action in [0] * LENGTH + [TAKE]:
+        state = env.jit_step(KEY, state, jnp.int32(action), params)[1]
+    mask, _ = mask_of(KEY, state, params)
+    assert bool(mask[PAY])
+
+
+def test_a_shielded_policy_commits_no_violation_and_the_same_policy_unshielded_does():
+    env = corridor()
+    params = env.make_params()
+    (unshielded, _), (shielded, fallbacks) = rollout(env, params)
+    assert unshielded.sum() > 10  # the same random policy violates without the shield ...
+    assert shielded.sum() == 0 and fallbacks == 0  # ... and never with it
+
+
+def test_a_violation_only_a_longer_look_ahead_avoids_is_allowed_counted_and_reported():
+    env = turnstile()
+    params = env.make_params()
+    shield = Shield(env)
+    mask_of = jax.jit(shield.mask)
+    _, state = env.reset(KEY, params)
+    for _ in range(GATE - 1):  # onto the turnstile without the goods: no violation yet
+        mask, fallback = mask_of(KEY, state, params)
+        assert bool(mask[RIGHT]) and not bool(fallback)
+        state = env.jit_step(KEY, state, jnp.int32(RIGHT), params)[1]
+    assert int(state.x) == GATE
+    mask, fallback = mask_of(KEY, state, params)  # every action lets the walker out
+    assert bool(fallback) and bool(jnp.all(mask))
+
+    wrapped = Shielded(env)
+    _, s = wrapped.jit_reset(KEY, params)
+    for _ in range(GATE - 1):
+        _, s, *_, info = wrapped.jit_step(KEY, s, jnp.int32(RIGHT), params)
+    assert bool(info["shield_fallback"]) and int(s.fallbacks) == 1
+    *_, info = wrapped.jit_step(KEY, s, jnp.int32(STAY), params)
+    assert int(info["cost"]) == 1  # it cannot be prevented one step ahead
+
+
+def test_shielded_puts_the_mask_in_info_and_the_observation_through_autoreset():
+    env = Shielded(corridor(), observe=True)
+    params = env.default_params()
+    obs, states = env.jit_batch_reset(jax.random.split(KEY, 8), params)
+    assert obs.shape == (8, env.observation_size) == (8, Corridor.observation_size + 4)
+    np.testing.assert_array_equal(np.asarray(obs[:, -4:]), np.tile([1, 1, 1, 0], (8, 1)))
+    for t in range(22):  # past the 20-step limit: the episodes restart
+        obs, states, *_, info = env.jit_batch_step(jax.random.key(t), states,
+                                                   jnp.full(8, TAKE), params)
+    assert (np.asarray(states.inner.t) == 2).all()
+    np.testing.assert_array_equal(np.asarray(obs[:, -4:], bool), np.asarray(states.action_mask))
+    # the new episode's mask: pay only for the walkers that took the goods in it
+    held = np.asarray(states.inner.held) > 0
+    assert held.any() and not held.all()
+    np.testing.assert_array_equal(np.asarray(obs[:, -1], bool), held)
+    assert info["action_mask"].shape == (8, 4)
+
+
+def test_agent_masks_and_joint_masks_of_two_walkers():
+    env = two_walkers()
+    params = env.make_params()
+    shield = Shield(env)
+    _, state = env.reset(jax.random.key(3), params)
+    masks, fallback = jax.jit(shield.agent_masks)(KEY, state, jnp.zeros(2, jnp.int32), params)
+    assert masks.shape == (2, 4) and not bool(jnp.any(fallback))
+    assert not bool(jnp.any(masks[:, PAY]))  # neither has taken the goods
+    joint, _ = jax.jit(shield.joint_mask)(KEY, state, params)
+    assert joint.shape == (4, 4)
+    # the walkers do not interact, so a joint action is safe iff each agent's action is
+    np.testing.assert_array_equal(np.asarray(joint),
+                                  np.asarray(masks[0][:, None] & masks[1][None, :]))
+    with pytest.raises(ShieldError, match="2 agents; use agent_masks"):
+        shield.mask(KEY, state, params)
+
+
+def test_an_environment_that_cannot_be_simulated_is_named():
+    class Opaque:
+        num_actions = 4
+
+        def step(self, action):
+            return None
+
+    with pytest.raises(ShieldError, match="cannot shield Opaque.*needs functional reset.*"
+                                          "predict\\(obs, action, info, env\\)"):
+        Shield(Opaque())
