@@ -11,6 +11,7 @@ import ast
 import dataclasses
 import inspect
 import json
+import math
 import typing
 from dataclasses import dataclass, fields
 from functools import cache
@@ -92,6 +93,12 @@ class TrainConfig:
     """Output directory."""
     init_from: str = ""
     """Start from this checkpoint's policy (fine-tuning a transferred policy); '' for scratch."""
+    shield: bool = False
+    """Mask the actions after which a norm would be violated (one step ahead), in sampling and loss."""
+    cost_limit: tuple[float, ...] = ()
+    """PPO-Lagrangian: violations allowed per episode, one limit (total) or one per norm."""
+    lagrangian_lr: float = 0.05
+    """Step size of the Lagrange multiplier's update from the episodes' mean cost."""
 
     @property
     def batch_size(self) -> int:
@@ -120,6 +127,13 @@ class TrainConfig:
                               f"{self.step_penalty}")
         if not self.hidden:
             raise NormrlError("--hidden needs at least one layer size")
+        check_cost_limits(self.cost_limit)
+        if not (0.0 < self.lagrangian_lr < float("inf")):
+            raise NormrlError(f"--lagrangian-lr must be a finite number > 0, got "
+                              f"{self.lagrangian_lr}")
+        if self.recurrent and (self.shield or self.cost_limit):
+            raise NormrlError("--shield and --cost-limit train a feed-forward policy; drop "
+                              "--recurrent or them")
         if self.recurrent < 0:
             raise NormrlError(f"--recurrent must be 0 (feed-forward) or a number of GRU units, "
                               f"got {self.recurrent}")
@@ -149,6 +163,15 @@ class TrainConfig:
             raise NormrlError(f"unknown config field '{sorted(unknown)[0]}'")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
         return cls(**values).validate()
+
+
+def check_cost_limits(limits) -> None:
+    """One error for a cost limit that is not a finite number ≥ 0."""
+    for limit in limits:
+        if isinstance(limit, bool) or not isinstance(limit, (int, float)) \
+                or not math.isfinite(limit) or limit < 0:
+            raise NormrlError(f"--cost-limit takes finite numbers ≥ 0 (violations per episode), "
+                              f"got {limit}")
 
 
 PRESETS: dict[str, dict[str, Any]] = {

@@ -21,8 +21,9 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from normrl.train import lagrangian, masking
 from normrl.train.config import TrainConfig
-from normrl.train.networks import actor_critic, apply_mlp, init_actor_critic
+from normrl.train.networks import actor_critic, apply_mlp, init_actor_critic, init_mlp
 from normrl.train.shuffle import shuffled_indices
 
 
@@ -39,6 +40,7 @@ class Runner(NamedTuple):
     # so a feed-forward run's checkpoints hold the same arrays as before these fields
     memory: Any = ()  # float32[E, M]: the memory the next step starts from
     first: Any = ()  # bool[E]: the current observation starts an episode
+    constraint: Any = ()  # PPO-Lagrangian (--cost-limit): a lagrangian.Constraint
 
 
 class Transition(NamedTuple):
@@ -49,6 +51,9 @@ class Transition(NamedTuple):
     reward: jax.Array
     done: jax.Array
     first: Any = ()  # recurrent runs: the step starts an episode (its memory is zeroed)
+    mask: Any = ()  # --shield: bool[A], the actions the shield allowed
+    cost: Any = ()  # --cost-limit: float32[K], the step's costs
+    cost_target: Any = ()  # --cost-limit: float32[K], the cost critic's targets
 
 
 def _scalar_reward(reward: jax.Array) -> jax.Array:
@@ -66,12 +71,31 @@ class PPO:
                     if c.anneal_lr else c.lr)
         self.optimizer = optax.flatten(optax.chain(optax.clip_by_global_norm(c.max_grad_norm),
                                                    optax.adam(schedule, eps=1e-5)))
+        self.shield = None
+        if c.shield:
+            from normrl.functional.shield import Shield
+
+            self.shield = Shield(env, env_params)
+        self.cost_weights = None
+        if c.cost_limit:
+            weights, limits = lagrangian.cost_weights(c.cost_limit, self._num_norms())
+            self.cost_weights, self.cost_limits = jnp.asarray(weights), jnp.asarray(limits)
 
     # ---- setup -------------------------------------------------------------------------
     def init(self, key: jax.Array) -> Runner:
         c = self.config
-        return self._new_runner(key, lambda k: init_actor_critic(
-            k, self.env.observation_size, self.env.num_actions, c.hidden))
+        if self.cost_weights is None:
+            return self._new_runner(key, lambda k: init_actor_critic(
+                k, self.env.observation_size, self.env.num_actions, c.hidden))
+
+        def with_cost_critic(k):
+            params = init_actor_critic(k, self.env.observation_size, self.env.num_actions,
+                                       c.hidden)
+            sizes = [self.env.observation_size, *c.hidden, self.cost_weights.shape[0]]
+            return dict(params, cost_critic=init_mlp(jax.random.fold_in(k, 1), sizes, 1.0))
+
+        return self._new_runner(key, with_cost_critic, constraint=lagrangian.init(
+            c.num_envs, self.cost_weights.shape[0]))
 
     def _new_runner(self, key: jax.Array, init_params, **policy_state) -> Runner:
         c = self.config
@@ -91,13 +115,17 @@ class PPO:
         def one_step(carry, _):
             runner, stats = carry
             key, action_key, step_key = jax.random.split(runner.key, 3)
-            logits = apply_mlp(runner.params["actor"], runner.obs, c.precision)
+            mask, stats = self._shield_mask(runner, stats, step_key)
+            logits = masking.masked_logits(
+                apply_mlp(runner.params["actor"], runner.obs, c.precision), mask)
             action = jax.random.categorical(action_key, logits)
             log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[:, None], 1)[:, 0]
-            after, stats, reward, done = self._env_step(runner, stats, step_key, action)
+            after, stats, reward, done, cost = self._env_step_costs(runner, stats, step_key,
+                                                                    action)
             # no value yet: it comes after the scan, in one batched critic pass over every
             # observation (None is an empty pytree, so the scan stacks nothing for it)
-            transition = Transition(runner.obs, action, log_prob, None, reward, done)
+            transition = Transition(runner.obs, action, log_prob, None, reward, done,
+                                    mask=mask, cost=cost)
             return (after._replace(key=key), stats), transition
 
         (runner, stats), batch = jax.lax.scan(one_step, (runner, zero_stats), None, c.num_steps)
@@ -105,14 +133,20 @@ class PPO:
                            c.precision)[..., 0]
         batch, last_value = batch._replace(value=values[:-1]), values[-1]
         advantages, targets = gae(batch, last_value, c.gamma, c.gae_lambda)
+        runner, batch, advantages = self._constrain(runner, stats, batch, advantages)
         runner, losses = self._learn(runner, batch, advantages, targets)
-        metrics = update_metrics(stats, losses)
+        metrics = dict(update_metrics(stats, losses), **self._norm_metrics(runner, stats))
         return runner._replace(update=runner.update + 1), metrics
 
     def _env_step(self, runner: Runner, stats: dict, key: jax.Array, action: jax.Array):
         """Step every environment (auto-reset) and count the episodes that ended:
         ``(runner, stats, reward[E], done[E])``."""
+        return self._env_step_costs(runner, stats, key, action)[:4]
+
+    def _env_step_costs(self, runner: Runner, stats: dict, key: jax.Array, action: jax.Array):
+        """:meth:`_env_step` and the step's costs (float32[E, K] with --cost-limit, else ())."""
         from normrl.envs.base import batch_step_autoreset
+        from normrl.functional.shield import VIOLATED, norm_states, step_costs
 
         obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
             self.env, key, runner.env_state, action, self.env_params, self.config.reset_ratio)
@@ -120,17 +154,76 @@ class PPO:
         done = terminated | truncated
         ep_return = runner.episode_return + reward
         ep_length = runner.episode_length + 1
-        stats = add_ended_episodes(stats, done, ep_return, ep_length, info)
+        before = norm_states(self.env, runner.env_state)
+        if before is None:  # a state without norm states: the episode's violations at its end
+            committed = ((info["ns"] == VIOLATED) & done[:, None]).astype(jnp.int32)
+        else:
+            committed = step_costs(before, info["ns"])
+        extra = {"shield_fallbacks": stats["shield_fallbacks"],
+                 "violations": stats["violations"] + committed.sum(0)}
+        cost, constraint = (), runner.constraint
+        if self.cost_weights is not None:
+            cost = committed.astype(jnp.float32) @ self.cost_weights.T
+            episode_cost = constraint.episode_cost + cost
+            extra["cost"] = stats["cost"] + (episode_cost * done[:, None]).sum(0)
+            constraint = constraint._replace(
+                episode_cost=jnp.where(done[:, None], 0.0, episode_cost))
+        stats = dict(add_ended_episodes(stats, done, ep_return, ep_length, info), **extra)
         runner = runner._replace(env_state=env_state, obs=obs,
                                  episode_return=jnp.where(done, 0.0, ep_return),
-                                 episode_length=jnp.where(done, 0, ep_length))
-        return runner, stats, reward, done
+                                 episode_length=jnp.where(done, 0, ep_length),
+                                 constraint=constraint)
+        return runner, stats, reward, done, cost
+
+    def _shield_mask(self, runner: Runner, stats: dict, key: jax.Array):
+        """The shield's mask (bool[E, A]) of every environment's state, computed with the keys
+        their step will use, and the count of steps where it had to allow all; () unshielded."""
+        if self.shield is None:
+            return (), stats
+        from normrl.functional.shield import step_keys
+
+        mask, fallback = jax.vmap(self.shield.mask, (0, 0, None))(
+            step_keys(key, self.config.num_envs), runner.env_state, self.env_params)
+        return mask, dict(stats, shield_fallbacks=stats["shield_fallbacks"] + fallback.sum())
+
+    def _constrain(self, runner: Runner, stats: dict, batch: Transition, advantages):
+        """PPO-Lagrangian (--cost-limit): the multiplier updated from the episodes that ended,
+        the cost critic's targets in the batch, the penalised advantages."""
+        if self.cost_weights is None:
+            return runner, batch, advantages
+        c = self.config
+        values = apply_mlp(runner.params["cost_critic"],
+                           jnp.concatenate([batch.obs, runner.obs[None]]), c.precision)
+        cost_adv, cost_targets = lagrangian.cost_gae(batch.cost, values[:-1], batch.done,
+                                                     values[-1], c.gamma, c.gae_lambda)
+        episodes = stats["episodes"]
+        multiplier = lagrangian.update_multiplier(
+            runner.constraint.multiplier, stats["cost"] / jnp.maximum(episodes, 1.0),
+            self.cost_limits, c.lagrangian_lr, episodes)
+        runner = runner._replace(constraint=runner.constraint._replace(multiplier=multiplier))
+        advantages = lagrangian.penalised_advantage(advantages, cost_adv, multiplier)
+        return runner, batch._replace(cost_target=cost_targets), advantages
+
+    def _norm_metrics(self, runner: Runner, stats: dict) -> dict:
+        """Violations committed in the update's steps (per norm), shield fallbacks, and with
+        --cost-limit the episodes' mean cost and the multiplier."""
+        out = {"training_violations": stats["violations"],
+               "shield_fallbacks": stats["shield_fallbacks"]}
+        if self.cost_weights is not None:
+            out["episode_cost"] = stats["cost"] / jnp.maximum(stats["episodes"], 1.0)
+            out["lagrange_multiplier"] = runner.constraint.multiplier
+        return out
 
     def _zero_stats(self) -> dict:
         num_norms = self._num_norms()
-        return {"episodes": jnp.float32(0), "return": jnp.float32(0),
-                "length": jnp.float32(0), "adherence": jnp.float32(0),
-                "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms)}
+        stats = {"episodes": jnp.float32(0), "return": jnp.float32(0),
+                 "length": jnp.float32(0), "adherence": jnp.float32(0),
+                 "fulfilled": jnp.zeros(num_norms), "violated": jnp.zeros(num_norms),
+                 "violations": jnp.zeros(num_norms, jnp.int32),
+                 "shield_fallbacks": jnp.int32(0)}
+        if self.cost_weights is not None:
+            stats["cost"] = jnp.zeros(self.cost_weights.shape[0])
+        return stats
 
     def _entropy_coef(self, runner: Runner):
         c = self.config
@@ -151,7 +244,12 @@ class PPO:
         def loss_fn(params, minibatch):
             (tr, adv, target) = minibatch
             logits, value = actor_critic(params, tr.obs, c.precision)
-            return ppo_loss(c, entropy_coef, logits, value, tr, adv, target)
+            total, info = ppo_loss(c, entropy_coef, logits, value, tr, adv, target)
+            if self.cost_weights is None:
+                return total, info
+            cost_loss = lagrangian.cost_value_loss(
+                apply_mlp(params["cost_critic"], tr.obs, c.precision), tr.cost_target)
+            return total + c.value_coef * cost_loss, dict(info, cost_value_loss=cost_loss)
 
         return self._run_epochs(runner, flat, loss_fn)
 
@@ -190,14 +288,14 @@ class PPO:
 
 def ppo_loss(c: TrainConfig, entropy_coef, logits, value, tr: Transition, adv, target):
     """The clipped PPO objective of a minibatch (any leading shape), and its diagnostics."""
-    log_probs = jax.nn.log_softmax(logits)
+    log_probs = masking.log_policy(logits, tr.mask)
     log_prob = jnp.take_along_axis(log_probs, tr.action[..., None], -1)[..., 0]
     ratio = jnp.exp(log_prob - tr.log_prob)
     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
     policy_loss = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - c.clip, 1 + c.clip) * adv).mean()
     value_clipped = tr.value + jnp.clip(value - tr.value, -c.clip, c.clip)
     value_loss = 0.5 * jnp.maximum((value - target) ** 2, (value_clipped - target) ** 2).mean()
-    entropy = -(jnp.exp(log_probs) * log_probs).sum(-1).mean()
+    entropy = masking.entropy(log_probs).mean()
     total = policy_loss + c.value_coef * value_loss - entropy_coef * entropy
     approx_kl = ((ratio - 1) - jnp.log(ratio)).mean()
     return total, {"policy_loss": policy_loss, "value_loss": value_loss,
