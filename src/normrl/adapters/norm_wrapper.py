@@ -224,7 +224,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
                  terminate_on_adherence: bool | None = None,
                  terminate_on_violation: bool | None = None, observe_norms: bool = False,
                  record: PathLike | None = None, agent: str | None = None,
-                 reward_params: Any = None):
+                 reward_params: Any = None, predict: Any = None):
         if (setting is None) == (not parts):
             raise TypeError("give the setting either as arguments after env or as setting=")
         resolved = setting if setting is not None else resolve_setting(*parts)
@@ -232,7 +232,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             self, setting=resolved, labeling=labeling, reward=reward,
             terminate_on_adherence=terminate_on_adherence,
             terminate_on_violation=terminate_on_violation, observe_norms=observe_norms,
-            record=record, agent=agent, reward_params=reward_params)
+            record=record, agent=agent, reward_params=reward_params, predict=predict)
         gymnasium.Wrapper.__init__(self, env)
         self.core = NormCore(resolved, reward, agent, terminate_on_adherence,
                              terminate_on_violation, reward_params)
@@ -246,7 +246,9 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         self._t = 0
         self._frames: list[dict[str, np.ndarray]] = []
         self._state: tuple | None = None  # (summaries, ns, final, reward carry) on the device
-        self._advance = _compiled(self.core)[0]
+        self._advance, self._advance_all = _compiled(self.core)
+        # the shield from predict(obs, action, info, env) -> atoms: see action_masks
+        self.predict, self.shield_fallbacks, self._last = predict, 0, None
 
     @property
     def setting(self) -> Setting:
@@ -270,6 +272,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             self.labeling.reset(obs, info, self.env)
         ns = core.initial_ns.copy()
         info = {**info, **core.info(ns, np.zeros(ns.shape, bool), 0.0)}
+        self._last = (obs, info)
         return self._observation(obs, ns), info
 
     def step(self, action: Any):
@@ -288,12 +291,20 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             self._frames.append(frame)
         gained = float(norm_reward[core.agent]) if core.family != NO_REWARD else 0.0
         info = {**info, **core.info(ns, final, gained)}
+        self._last = (obs, info)
         terminated = (bool(terminated) or (core.end_on_adherence and info["adheres"])
                       or (core.end_on_violation and info["cost"] > 0))
         if terminated or truncated:
             self._flush()
         return (self._observation(obs, ns), float(reward) + gained, terminated, bool(truncated),
                 info)
+
+    def action_masks(self) -> np.ndarray:
+        """The actions after which, by ``predict``, no norm would be violated (sb3-contrib's
+        MaskablePPO calls this); see :mod:`normrl.adapters.action_masks`."""
+        from normrl.adapters.action_masks import predicted_action_masks
+
+        return predicted_action_masks(self)
 
     def record_path(self, episode: int) -> Path:
         """Where episode ``episode`` is recorded: ``record`` formatted with ``episode`` if it
