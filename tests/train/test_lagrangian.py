@@ -58,3 +58,27 @@ def test_cost_gae_is_the_discounted_cost_to_go_with_a_zero_critic():
     np.testing.assert_allclose(target[:, 0, 0], [0.25, 0.5, 1.0, 0.0])
     np.testing.assert_allclose(target[:, 0, 1], [1.0, 0.0, 0.0, 0.0])
     np.testing.assert_array_equal(adv, target)
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--cost-limit", "-1"], "--cost-limit takes finite numbers ≥ 0 (violations per episode), "
+                             "got -1.0"),
+    (["--cost-limit", "inf"], "--cost-limit takes finite numbers ≥ 0"),
+    (["--lagrangian-lr", "0"], "--lagrangian-lr must be a finite number > 0"),
+    (["--shield", "--recurrent", "8"], "--shield and --cost-limit train a feed-forward policy"),
+])
+def test_normrl_train_refuses_bad_constraint_flags_in_one_line(capsys, tmp_path, argv, message):
+    from normrl.cli import main
+
+    assert main(["train", *argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0] and not any(tmp_path.iterdir())
+
+
+def test_a_cost_limit_that_is_not_a_number_is_refused_by_the_parser(capsys, tmp_path):
+    from normrl.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--cost-limit", "abc", "--out", str(tmp_path)])
+    assert exit_info.value.code == 2
+    assert "argument --cost-limit: invalid float value: 'abc'" in capsys.readouterr().err

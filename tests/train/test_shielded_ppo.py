@@ -19,7 +19,8 @@ from tests.train.toy_env import Corridor as PlainCorridor
 from tests.wrap.corridor import DOMAIN, GROUNDING, INSTITUTION, Corridor, labels
 
 CONFIG = TrainConfig(preset="none", num_envs=16, num_steps=32, minibatch_size=256, epochs=2,
-                     hidden=(32,), lr=3e-3, entropy=0.01, precision="float32", total_steps=16 * 32 * 6)
+                     hidden=(32,), lr=3e-3, entropy=0.01, precision="float32",
+                     total_steps=16 * 32 * 6)
 
 
 def train(**changes):

@@ -124,6 +124,7 @@ def test_a_violation_only_a_longer_look_ahead_avoids_is_allowed_counted_and_repo
     assert bool(info["shield_fallback"]) and int(s.fallbacks) == 1
     *_, info = wrapped.jit_step(KEY, s, jnp.int32(STAY), params)
     assert int(info["cost"]) == 1  # it cannot be prevented one step ahead
+    assert np.asarray(info["cost_vector"]).tolist() == [1]
 
 
 def test_shielded_puts_the_mask_in_info_and_the_observation_through_autoreset():
@@ -171,3 +172,30 @@ def test_an_environment_that_cannot_be_simulated_is_named():
     with pytest.raises(ShieldError, match="cannot shield Opaque.*needs functional reset.*"
                                           "predict\\(obs, action, info, env\\)"):
         Shield(Opaque())
+
+
+def test_the_shield_of_a_normrl_world_is_its_monitors_verdict():
+    from normrl.envs.registry import make
+
+    env, params = make("Store3-v0", institution="store", view="abstract", reward="adherence")
+    shield = Shield(env, params)
+
+    @jax.jit
+    def check(key):
+        _, states = jax.vmap(env.reset, (0, None))(jax.random.split(key, 16), params)
+
+        def body(states, key):
+            mask, fallback = jax.vmap(shield.mask, (0, 0, None))(step_keys(key, 16), states,
+                                                                 params)
+            infos = jax.vmap(lambda s: jax.vmap(lambda a: env.step(key, s, a, params)[5])(
+                jnp.arange(env.num_actions)))(states)
+            violates = jnp.any(new_violations(states.ns[:, None], infos["ns"]), -1)
+            actions = jax.random.randint(key, (16,), 0, env.num_actions)
+            return batch_step_autoreset(env, key, states, actions, params)[1], \
+                (mask, fallback, violates)
+
+        return jax.lax.scan(body, states, jax.random.split(key, 100))[1]
+
+    mask, fallback, violates = map(np.asarray, check(KEY))
+    np.testing.assert_array_equal(mask, ~violates | fallback[..., None])
+    assert violates.any()

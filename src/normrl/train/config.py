@@ -94,9 +94,9 @@ class TrainConfig:
     init_from: str = ""
     """Start from this checkpoint's policy (fine-tuning a transferred policy); '' for scratch."""
     shield: bool = False
-    """Mask the actions after which a norm would be violated (one step ahead), in sampling and loss."""
+    """Mask the actions after which a norm would be violated, one step ahead (sampling and loss)."""
     cost_limit: tuple[float, ...] = ()
-    """PPO-Lagrangian: violations allowed per episode, one limit (total) or one per norm."""
+    """PPO-Lagrangian: violations allowed per episode, one (total) or one per norm; none: off."""
     lagrangian_lr: float = 0.05
     """Step size of the Lagrange multiplier's update from the episodes' mean cost."""
 
