@@ -1,8 +1,9 @@
-"""Violations committed during training with and without ``--shield``, side by side: PPO's
-fast preset on Store3-v0, the same seeds, config and steps, one program per setting.
+"""Violations committed during training with and without ``--shield`` (or, with
+``--cost-limit C``, with and without PPO-Lagrangian), side by side: PPO's fast preset on
+Store3-v0, the same seeds, config and steps, one program per setting.
 
     python benchmarks/shield_training.py --steps 300000 --seeds 2 \\
-        --institution store --reward restart_after_violation [--json FILE]
+        --institution store --reward restart_after_violation [--cost-limit C] [--json FILE]
 
 Per trial: the violations committed in training, per norm (a norm entering v in a step,
 shielded or not), the shield's fallbacks, the adherence of the episodes that ended in the
@@ -45,6 +46,10 @@ def train(steps: int, seeds: int, **given) -> dict:
             "final_adherence_last5_updates": final.tolist(),
             "first_update_with_adherence_0.9_env_steps": to90,
             "episodes": episodes.sum(1).tolist(), "wall_s_incl_compile": wall,
+            "final_lagrange_multiplier": (m["lagrange_multiplier"][:, -1].tolist()
+                                          if "lagrange_multiplier" in m else None),
+            "episode_cost_last5_updates": (m["episode_cost"][:, last].mean(1).tolist()
+                                           if "episode_cost" in m else None),
             "norms": [str(n) for n in env.institution.norms], "updates": config.num_updates,
             "batch": config.batch_size}
 
@@ -56,19 +61,26 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--institution", default="store")
     parser.add_argument("--reward", default="restart_after_violation")
+    parser.add_argument("--cost-limit", type=float, default=None,
+                        help="compare PPO-Lagrangian with this total limit instead of the shield")
     args = parser.parse_args()
     info = _common.machine()
     _common.print_machine(info)
     figures = {"machine": info}
-    for name, shield in (("plain", False), ("shield", True)):
-        figures[name] = train(args.steps, args.seeds, shield=shield,
-                              institution=args.institution, reward=args.reward)
+    if args.cost_limit is None:
+        variants = {"plain": {}, "shield": {"shield": True}}
+    else:
+        variants = {"plain": {}, "lagrangian": {"cost_limit": (args.cost_limit,)}}
+    for name, variant in variants.items():
+        figures[name] = train(args.steps, args.seeds, institution=args.institution,
+                              reward=args.reward, **variant)
         run = figures[name]
         print(f"{name}: violations per trial {[sum(v) for v in run['training_violations']]} "
               f"(per norm {run['training_violations']}), fallbacks {run['shield_fallbacks']}, "
               f"adherence (last 5 updates) "
               f"{[round(a, 3) for a in run['final_adherence_last5_updates']]}, "
-              f"episodes {run['episodes']}", flush=True)
+              f"episodes {run['episodes']}, multiplier {run['final_lagrange_multiplier']}, "
+              f"episode cost (last 5 updates) {run['episode_cost_last5_updates']}", flush=True)
     _common.write_json(args.json, figures)
 
 
