@@ -1,5 +1,5 @@
 """The shield's cost, side by side in one run: PPO's training throughput (fast preset,
-Store3-v0, one trial) without and with ``--shield``, and in a two-agent world the time of one
+Store3-v0, one trial) without and with ``--shield``, interleaved, and in a two-agent world the time of one
 mask per agent against the others' actions (``n × A`` simulated steps) and of the joint mask
 (``A ** n``), beside one step.
 
@@ -12,16 +12,40 @@ import _common
 
 
 def ppo_section(quick: bool) -> dict:
-    from normrl.bench.train import preset_throughput
+    """Both programs compiled first, then their chunks of updates interleaved (plain, shield,
+    plain, ...), so that a shared machine's load falls on both alike; the figure is the
+    median over the pairs of the ratio of their env steps/s."""
+    import time
 
-    chunks, updates = (1, 2) if quick else (3, 8)
-    runs = {name: preset_throughput("fast", chunks=chunks, updates_per_chunk=updates,
-                                    shield=shield)
-            for name, shield in (("plain", False), ("shield", True))}
-    ratio = runs["shield"]["env_steps_per_s"] / runs["plain"]["env_steps_per_s"]
-    print(f"PPO fast preset, Store3-v0: {runs['plain']['env_steps_per_s']:,.0f} env steps/s "
-          f"plain, {runs['shield']['env_steps_per_s']:,.0f} with --shield (x{ratio:.2f})")
-    return {"ppo": runs, "shield_over_plain": ratio}
+    import jax
+
+    from normrl.train.config import TrainConfig, with_preset
+    from normrl.train.ppo import init_vmapped, train_chunk_vmapped
+    from normrl.train.run import trainer_for
+
+    pairs, updates = (2, 2) if quick else (7, 4)
+    programs = {}
+    for name, shield in (("plain", False), ("shield", True)):
+        given = {"env": "Store3-v0", "preset": "fast", "shield": shield}
+        config = with_preset(TrainConfig(**given), set(given) - {"preset"}).resolved()
+        trainer = trainer_for(config)
+        runners = init_vmapped(trainer, jax.random.split(jax.random.key(0), 1))
+        runners = jax.block_until_ready(train_chunk_vmapped(trainer, runners, updates)[0])
+        programs[name] = [trainer, runners, []]
+    for _ in range(pairs):
+        for program in programs.values():
+            trainer, runners, rates = program
+            start = time.perf_counter()
+            program[1] = jax.block_until_ready(train_chunk_vmapped(trainer, runners, updates)[0])
+            rates.append(updates * trainer.config.batch_size / (time.perf_counter() - start))
+    plain, shielded = programs["plain"][2], programs["shield"][2]
+    ratio = _common.median([s / p for s, p in zip(shielded, plain)])
+    print(f"PPO fast preset, Store3-v0, {pairs} interleaved pairs of {updates} updates: median "
+          f"{_common.median(plain):,.0f} env steps/s plain, {_common.median(shielded):,.0f} "
+          f"with --shield; median ratio x{ratio:.2f} (pairs: "
+          f"{', '.join(f'{s / p:.2f}' for s, p in zip(shielded, plain))})")
+    return {"plain_env_steps_per_s": plain, "shield_env_steps_per_s": shielded,
+            "shield_over_plain": ratio}
 
 
 def multi_agent_section(quick: bool) -> dict:
