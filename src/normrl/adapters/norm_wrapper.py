@@ -31,6 +31,7 @@ the key ``"norms"`` of a Dict observation.
 
 from __future__ import annotations
 
+from collections.abc import Hashable
 from pathlib import Path
 from typing import Any
 
@@ -98,7 +99,8 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
                  terminate_on_adherence: bool | None = None,
                  terminate_on_violation: bool | None = None, observe_norms: bool = False,
                  record: PathLike | None = None, agent: str | None = None,
-                 reward_params: Any = None, backend: str = "numpy"):
+                 reward_params: Any = None, backend: str = "numpy",
+                 predict: Any = None):
         if (setting is None) == (not parts):
             raise TypeError("give the setting either as arguments after env or as setting=")
         resolved = setting if setting is not None else resolve_setting(*parts)
@@ -106,7 +108,8 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             self, setting=resolved, labeling=labeling, reward=reward,
             terminate_on_adherence=terminate_on_adherence,
             terminate_on_violation=terminate_on_violation, observe_norms=observe_norms,
-            record=record, agent=agent, reward_params=reward_params, backend=backend)
+            record=record, agent=agent, reward_params=reward_params, backend=backend,
+            predict=predict)
         gymnasium.Wrapper.__init__(self, env)
         self.core = core = NormCore(resolved, reward, agent, terminate_on_adherence,
                                     terminate_on_violation, reward_params, backend)
@@ -127,6 +130,9 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             self._automaton = Automaton(self._advance_numpy, core.initial)
         else:
             self._advance_jax = compiled(core)[0]
+        # the shield from predict(obs, action, info, env) -> atoms: see action_masks
+        self.predict, self.shield_fallbacks, self._last = predict, 0, None
+        self._ns = core.initial_ns
 
     @property
     def setting(self) -> Setting:
@@ -158,6 +164,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         info = {**info, **core.initial_info}
         info["ns"], info["ns_final"] = ns, core.initial_info["ns_final"].copy()
         info["ns_letters"] = core.initial_info["ns_letters"].copy()
+        self._ns, self._last = ns, (obs, info)
         return self._observation(obs, ns), info
 
     def step(self, action: Any):
@@ -169,19 +176,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         key = core.atoms.key(atoms)
         if key is None:  # not a frame: the one LabelingError, whatever the backend
             key = core.key(self.labeling, atoms, self._t, self.episode)
-        if core.backend == "numpy":
-            self._node, (ns, final, gained, static) = self._automaton.advance(
-                self._node, key, core.atoms.frame)
-            info = {**info, **static}
-            info["ns_letters"] = static["ns_letters"].copy()
-        else:
-            *state, out = self._advance_jax(*self._node, core.atoms.frame(key))
-            self._node = tuple(state)
-            out = np.asarray(out)
-            n = core.num_norms
-            ns, final, norm_reward = out[:n].astype(np.int8), out[n:2 * n] > 0, out[2 * n:]
-            gained = float(norm_reward[core.agent]) if core.family != NO_REWARD else 0.0
-            info = {**info, **core.info(ns, final, gained)}
+        self._node, ns, gained, info = self._advance(key, info)
         self._t += 1
         if self.record is not None:
             self._keys.append(key)
@@ -189,8 +184,33 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
                       or (core.end_on_violation and info["cost"] > 0))
         if terminated or truncated:
             self._flush()
+        self._ns, self._last = ns, (obs, info)
         return (self._observation(obs, ns), float(reward) + gained, terminated, bool(truncated),
                 info)
+
+    def _advance(self, key: Hashable, info: dict) -> tuple[Any, np.ndarray, float, dict]:
+        """(the monitor's node after the frame of ``key``, ns, the norm reward gained, ``info``
+        with the norm entries); the wrapper's own node is left as it is."""
+        core = self.core
+        if core.backend == "numpy":
+            node, (ns, final, gained, static) = self._automaton.advance(
+                self._node, key, core.atoms.frame)
+            info = {**info, **static}
+            info["ns_letters"] = static["ns_letters"].copy()
+            return node, ns, gained, info
+        *state, out = self._advance_jax(*self._node, core.atoms.frame(key))
+        out = np.asarray(out)
+        n = core.num_norms
+        ns, final, norm_reward = out[:n].astype(np.int8), out[n:2 * n] > 0, out[2 * n:]
+        gained = float(norm_reward[core.agent]) if core.family != NO_REWARD else 0.0
+        return tuple(state), ns, gained, {**info, **core.info(ns, final, gained)}
+
+    def action_masks(self) -> np.ndarray:
+        """The actions after which, by ``predict``, no norm would be violated (sb3-contrib's
+        MaskablePPO calls this); see :mod:`normrl.adapters.action_masks`."""
+        from normrl.adapters.action_masks import predicted_action_masks
+
+        return predicted_action_masks(self)
 
     def record_path(self, episode: int) -> Path:
         """Where the ``episode``-th recorded episode goes: ``record`` formatted with
