@@ -43,23 +43,24 @@ def wrapped(**kw):
     return NormWrapper(Corridor(), *setting_parts(), labeling=label, **kw)
 
 
-def test_the_masks_are_the_monitors_verdict_on_each_step():
+@pytest.mark.parametrize("backend", ["numpy", "jax"])
+def test_the_masks_are_the_monitors_verdict_on_each_step(backend):
     rng = np.random.default_rng(0)
-    env = wrapped(predict=predict, reward="none")
+    env = wrapped(predict=predict, reward="none", backend=backend)
     env.reset(seed=0)
     inner = env.env.unwrapped
     masked = 0
     for _ in range(40):
         mask = env.action_masks()
-        saved = env._state, env._last, env._t, inner.pos, inner.t
+        saved = env._ns, env._node, env._last, env._t, inner.pos, inner.t
 
         def restore():
-            env._state, env._last, env._t, inner.pos, inner.t = saved
+            env._ns, env._node, env._last, env._t, inner.pos, inner.t = saved
 
         for action in range(4):  # each action from the same state
             restore()
             info = env.step(action)[4]
-            violates = bool(((info["ns"] == 2) & (np.asarray(saved[0][1]) != 2)).any())
+            violates = bool(((info["ns"] == 2) & (np.asarray(saved[0]) != 2)).any())
             assert mask[action] == (not violates)
             masked += violates
         restore()

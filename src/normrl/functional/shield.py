@@ -86,10 +86,10 @@ def allow_all_if_empty(mask: jax.Array) -> tuple[jax.Array, jax.Array]:
 class Shield:
     """Masks of the actions that would commit a violation in the next step (module docs)."""
 
-    def __init__(self, env: Any, params: Any = None):
+    def __init__(self, env: Any, params: Any = None, name: str | None = None):
         missing = missing_for_shield(env, params)
         if missing is not None:
-            raise ShieldError(f"cannot shield {type(env).__name__}: a shield simulates each "
+            raise ShieldError(f"cannot shield {name or type(env).__name__}: a shield simulates each "
                               f"action one step ahead and needs {missing}; for a Gymnasium "
                               "environment give predict(obs, action, info, env) -> atoms")
         self.env = env

@@ -82,7 +82,8 @@ class PPO:
         if c.shield:
             from normrl.functional.shield import Shield
 
-            self.shield = Shield(self.env, env_params)
+            # it steps the logged env, whose state the runner holds; errors name the env given
+            self.shield = Shield(self.env, env_params, name=type(env).__name__)
         self.cost_weights = None
         if c.cost_limit:
             weights, limits = lagrangian.cost_weights(c.cost_limit, self._num_norms())
