@@ -123,27 +123,72 @@ def test_cli_writes_the_table_and_json(tmp_path, capsys, monkeypatch):
     assert not list(tmp_path.glob("*.tmp"))
 
 
+def test_the_monitor_reference_check_is_computed(monkeypatch):
+    """A monitor whose step forgets its new state disagrees with the reference on the benched
+    frames, and the cost section says so (the walk alone goes through ``Monitor.run``)."""
+    from normrl.bench.cost import cost_vs_length
+    from normrl.semantics.monitor import Monitor
+
+    real_step, lines = Monitor.step, []
+
+    def forgetful_step(self, state, frame):
+        _, ns, final = real_step(self, state, frame)
+        return state, ns, final
+
+    monkeypatch.setattr(Monitor, "step", forgetful_step)
+    cost = cost_vs_length(envs=4, lengths=(10, 20), rounds=1, log=lines.append)
+    assert cost["monitor_equals_reference"] is False
+    assert any("DISAGREES with the reference on the benched frames" in line for line in lines)
+
+
+def counting_env_steps(monkeypatch):
+    """Record every chunk the bench runs, and count its env steps from the episodes: the
+    lengths of those that ended in the chunk plus the growth of the running ones."""
+    import jax
+    import numpy as np
+
+    from normrl.train import ppo
+
+    real, counted = ppo.train_chunk_vmapped, []
+
+    def recording(trainer, runners, updates, mesh=None):
+        before = np.asarray(jax.device_get(runners.episode_length)).sum()
+        runners, metrics = real(trainer, runners, updates, mesh)
+        metrics = jax.device_get(metrics)
+        ended = (np.asarray(metrics["episodes"]) * np.asarray(metrics["episode_length"])).sum()
+        after = np.asarray(jax.device_get(runners.episode_length)).sum()
+        counted.append(int(round(float(ended + after - before))))
+        return runners, metrics
+
+    monkeypatch.setattr(ppo, "train_chunk_vmapped", recording)
+    return counted
+
+
 @pytest.mark.parametrize("env_id,multi_agent", [("Store3-v0", False), ("Market-v0", True)])
-def test_training_throughput_counts_env_steps(env_id, multi_agent):
+def test_training_throughput_counts_env_steps(env_id, multi_agent, monkeypatch):
     from normrl.bench.train import EXP5_SETTING, preset_throughput
 
+    counted = counting_env_steps(monkeypatch)
     extra = EXP5_SETTING if multi_agent else {}
-    run = preset_throughput("fast", env_id, chunks=1, updates_per_chunk=1,
+    run = preset_throughput("fast", env_id, chunks=2, updates_per_chunk=1,
                             multi_agent=multi_agent, num_envs=8, num_steps=8,
                             minibatch_size=32, hidden=(8,), **extra)
-    assert run["timed_env_steps"] == 8 * 8 and run["env_steps_per_s"] > 0
+    assert len(counted) == 3  # the compiling chunk, then the two timed ones
+    assert run["timed_env_steps"] == sum(counted[1:]) and run["env_steps_per_s"] > 0
+    assert run["env_steps_per_s"] == pytest.approx(counted[1] / min(run["chunk_seconds"]))
     assert run["agents"] == (2 if multi_agent else 1)
     # FLOPs per env step grow with the agents: each has its own network
     assert run["flops_per_env_step"] > 0
     assert run["precision"] in ("float32", "bfloat16")  # auto, resolved for this machine
 
 
-def test_training_throughput_counts_every_trial():
+def test_training_throughput_counts_every_trial(monkeypatch):
     from normrl.bench.train import preset_throughput
 
+    counted = counting_env_steps(monkeypatch)
     run = preset_throughput("fast", chunks=1, updates_per_chunk=1, seeds=2, num_envs=8,
                             num_steps=8, minibatch_size=32, hidden=(8,))
-    assert run["timed_env_steps"] == 2 * 8 * 8 and run["seeds"] == 2
+    assert run["timed_env_steps"] == counted[1] == 2 * 8 * 8 and run["seeds"] == 2
     assert run["devices"] == 1  # this test process has one CPU device
 
 

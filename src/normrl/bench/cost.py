@@ -14,8 +14,12 @@ processes may share the cores), medians beside it.
 
 Reference: one environment on a plausible Store walk (:class:`~normrl.bench.common.StoreWalk`)
 on which no norm is violated, so every search for a violation scans the whole prefix; the cost
-of step T is every norm's definition applied to the prefix of length T. The monitor is checked
-equal to the reference on every prefix of that walk.
+of step T is every norm's definition applied to the prefix of length T.
+
+``monitor_equals_reference`` is computed: the monitor's norm states against the reference's on
+every prefix of that walk, and the timed program's own states after each of its short calls
+(up to :data:`CHECKED_STEPS` steps) against the reference on the same frames, for one
+battery and one drill environment of the batch.
 
 Run it pinned to one core (:func:`normrl.bench.pinned.run_pinned`): the loop runs on one
 thread either way, and unpinned on a shared 2-core machine long calls came out up to 2x slower
@@ -35,6 +39,7 @@ import numpy as np
 from normrl.bench import common
 
 MAX_RATIO = 1.1
+CHECKED_STEPS = 100  # the reference re-reads the prefix: keep its side of the check short
 
 
 def cost_vs_length(envs: int = 4096, lengths: Sequence[int] = (10, 50, 200, 1000, 2000),
@@ -85,6 +90,7 @@ def cost_vs_length(envs: int = 4096, lengths: Sequence[int] = (10, 50, 200, 1000
     marginal = {n: (best[2 * n] - best[n]) / n for n in lengths}
     marginal_median = {n: (middle[2 * n] - middle[n]) / n for n in lengths}
     amortised = {n: (best[n] - best[0]) / n for n in lengths}
+    batch_agrees = _batch_agrees(monitor, compiled, masks, frames, traced, pool, envs)
     del frames
 
     walk = common.store_walk_frames(setting, last)
@@ -103,8 +109,10 @@ def cost_vs_length(envs: int = 4096, lengths: Sequence[int] = (10, 50, 200, 1000
     stacked = {cls: np.stack([f[cls] for f in walk]) for cls in ("active", "used", "at")}
     single = jax.jit(monitor.run).lower(setting.masks, stacked).compile()
     ns, _ = single(setting.masks, stacked)
-    if not (np.asarray(ns) == expected).all():
-        raise AssertionError("the monitor disagrees with the reference on the Store walk")
+    walk_agrees = bool((np.asarray(ns) == expected).all())
+    if not (walk_agrees and batch_agrees):
+        log("the monitor DISAGREES with the reference on "
+            + ("the Store walk" if not walk_agrees else "the benched frames"))
     single_s = min(common.timed(lambda: jax.block_until_ready(single(setting.masks, stacked)),
                                 20))
 
@@ -134,8 +142,28 @@ def cost_vs_length(envs: int = 4096, lengths: Sequence[int] = (10, 50, 200, 1000
             "max_ratio": MAX_RATIO, "meets_target": growth <= MAX_RATIO,
             "reference_growth_last_first": reference[last] / reference[first],
             "evaluate_prefixes_s": evaluate_s, "walk_steps": last,
-            "single_env_monitor_call_s": single_s, "monitor_equals_reference": True,
+            "single_env_monitor_call_s": single_s, "monitor_equals_reference": walk_agrees and batch_agrees,
             "first_T": first, "last_T": last}
+
+
+def _batch_agrees(monitor, compiled, masks, frames, traced, pool: int, envs: int) -> bool:
+    """The timed program's final norm states after each call of at most CHECKED_STEPS steps
+    equal the reference's on the same frames, for the first (battery) and last (drill)
+    environment."""
+    from normrl.semantics.reference import Prefix, norm_state
+
+    counts = [n for n in traced if 0 < n <= CHECKED_STEPS]
+    finals = {n: np.asarray(compiled(masks, frames, traced[n])[0]) for n in counts}
+    host = {cls: np.asarray(values) for cls, values in frames.items()}
+    for e in (0, envs - 1):
+        norms = common.reference_norms(monitor, type(masks)(*(np.asarray(m[e]) for m in masks)))
+        stream = [{cls: values[t % pool, e] for cls, values in host.items()}
+                  for t in range(max(counts, default=0))]
+        for n in counts:
+            expected = [norm_state(q, Prefix(stream[:n]), triples) for q, triples in norms]
+            if not (finals[n][e] == expected).all():
+                return False
+    return True
 
 
 def plot_cost(path: str | Path, rows: list[dict], envs: int) -> str | None:
