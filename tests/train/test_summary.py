@@ -33,7 +33,62 @@ def test_the_printed_summary_names_both_milestones_and_reads_old_summaries():
                "final_episode_length": [45.0], "env_steps_per_seed": 1_000_000,
                "wall_seconds": 60.0, "env_steps_per_second": None}
     text = format_summary(summary)
-    assert "90% adherence at 409,600" in text and "99% (1,000 episodes pooled) at not reached" \
-        in text
+    assert "90% adherence at 409,600 steps" in text
+    assert "99% (1,000 episodes pooled) not reached" in text and "at not reached" not in text
     del summary["steps_to_99"]  # a run written before the field existed
-    assert "99% (1,000 episodes pooled) at not reached" in format_summary(summary)
+    assert "99% (1,000 episodes pooled) not reached" in format_summary(summary)
+
+
+def test_the_summary_says_that_steps_were_rounded_down_to_whole_updates():
+    from normrl.train.config import TrainConfig, with_preset
+
+    config = with_preset(TrainConfig(total_steps=100_000))
+    done = config.num_updates * config.batch_size
+    summary = {"final_adherence": [0.5], "steps_to_90": [None], "steps_to_99": [None],
+               "final_episode_length": [45.0], "env_steps_per_seed": done,
+               "wall_seconds": 6.0, "env_steps_per_second": None, "config": config.to_json()}
+    first = format_summary(summary).splitlines()[0]
+    assert f"{done:,} env steps each (--steps 100,000 rounded down to whole updates of " \
+        f"{config.batch_size:,})" in first and done == 98_304
+    exact = with_preset(TrainConfig(total_steps=done))
+    summary["config"] = exact.to_json()
+    assert "rounded" not in format_summary(summary)
+
+
+def train_help(capsys) -> str:
+    import pytest
+
+    from normrl.cli import build_parser
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["train", "--help"])
+    return " ".join(capsys.readouterr().out.split())  # argparse wraps lines anywhere
+
+
+def test_train_help_shows_the_default_presets_values_and_every_file_written(capsys):
+    from normrl.train.config import PRESETS, TrainConfig, _show
+
+    text = train_help(capsys)
+    chosen = TrainConfig.preset
+    assert chosen == "fast"
+    options = text[text.index("options:"):]
+    for name, value in PRESETS[chosen].items():
+        after_flag = options[options.index(f" --{name.replace('_', '-')}"):]
+        shown = after_flag[after_flag.index("(default: ") + len("(default: "):]
+        assert shown.startswith(f"{_show(value)};") or shown.startswith(f"{_show(value)})"), \
+            (name, shown[:40])
+    assert "(default: 128; --preset paper: 16, none: 16)" in text
+    assert "(default: 64 64; --preset paper: 256 256 256" in text
+    for written in ("config.json", "metrics.csv", "summary.json", "checkpoint.npz",
+                    "curve.png", "episode.gif"):
+        assert written in text
+    assert "rounded down to whole updates" in text
+
+
+def test_the_preset_table_lists_the_fast_presets_reset_ratio(root):
+    from normrl.train.config import PRESETS
+
+    table = [line for line in (root / "docs" / "training.md").read_text().splitlines()
+             if line.startswith("|") and "--reset-ratio" in line]
+    assert len(table) == 1
+    assert f"({PRESETS['fast']['reset_ratio']})" in table[0]

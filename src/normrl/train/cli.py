@@ -6,17 +6,21 @@ import argparse
 import json
 from pathlib import Path
 
-from normrl.train.config import TrainConfig, add_dataclass_arguments, config_from_args
+from normrl.train.config import PRESETS, TrainConfig, add_dataclass_arguments, config_from_args
 
 
 def add_train_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "train", help="train a PPO policy on a normrl environment",
         description="Train PPO (JAX) on a normrl environment, all seeds at once. Writes "
-                    "OUT/metrics.csv, OUT/summary.json, OUT/checkpoint.npz and TensorBoard "
-                    "files under OUT/tensorboard. The preset sets the PPO hyper-parameters "
-                    "(paper: the paper's; fast: tuned for a small CPU); explicit flags win.")
-    add_dataclass_arguments(parser, TrainConfig)
+                    "OUT/config.json, OUT/metrics.csv, OUT/summary.json, OUT/checkpoint.npz, "
+                    "TensorBoard files under OUT/tensorboard and, unless --no-artifacts, "
+                    "OUT/curve.png and OUT/episode.gif. The preset sets the PPO "
+                    "hyper-parameters (fast, the default: tuned for a small CPU; paper: the "
+                    "paper's); each default below is the one that takes effect, and explicit "
+                    "flags win. --steps is rounded down to whole updates of "
+                    "num_envs x num_steps env steps.")
+    add_dataclass_arguments(parser, TrainConfig, presets=PRESETS)
     parser.add_argument("--steps", dest="total_steps", type=int, default=None,
                         help="alias of --total-steps")
     parser.add_argument("--resume", action="store_true",
@@ -76,15 +80,26 @@ def run_evaluate(args) -> int:
     if args.json:
         print(json.dumps(result.to_json()))
         return 0
-    print(f"{config.env} ({config.view} view), {result.episodes} episodes")
+    print(f"{config.env} ({config.view} view, {config.institution}, "
+          f"Goods {goods_grounding(env, config)}), {result.episodes} episodes")
     print(f"  adherence rate        {result.adherence_rate:.3f}")
     print(f"  mean episode length   {result.mean_length:.1f}")
     if result.length_ratio is not None:
         print(f"  length / optimum      {result.length_ratio:.2f} "
               f"(optimum {result.mean_optimal_length:.1f} on average)")
+    elif optimum is not None:
+        print("  length / optimum      no adherent episode among the planned ones")
     for norm, rate in zip(result.norms, result.norm_violation_rate):
         print(f"  violated {rate:6.3f}  {norm}")
     return 0
+
+
+def goods_grounding(env, config) -> str:
+    """The Goods the evaluation episodes draw: the re-grounding given, else the domain's."""
+    if config.goods:
+        return " or ".join(config.goods)
+    arts = getattr(env.unwrapped.default_grounding(), "arts", {})
+    return " or ".join(arts.get("Goods", ("the domain's",)))
 
 
 def run_train(args) -> int:
@@ -98,7 +113,7 @@ def run_train(args) -> int:
                           stall_timeout=args.stall_timeout)
     summary = result.summary
     out = Path(summary["config"]["out"])
-    written = ["metrics.csv", "summary.json", "checkpoint.npz", "tensorboard/"]
+    written = ["config.json", "metrics.csv", "summary.json", "checkpoint.npz", "tensorboard/"]
     if args.artifacts:
         written += write_artifacts(out)
     print(format_summary(summary))
@@ -125,11 +140,14 @@ def write_artifacts(out: Path) -> list[str]:
 
 
 def format_summary(summary: dict) -> str:
-    def steps(value):
-        return "not reached" if value is None else f"{value:,}"
+    def at(value):
+        return "not reached" if value is None else f"at {value:,} steps"
 
-    lines = [f"trials: {len(summary['final_adherence'])}, "
-             f"{summary['env_steps_per_seed']:,} env steps each, "
+    done, config = summary["env_steps_per_seed"], summary.get("config", {})
+    asked = config.get("total_steps")
+    rounded = (f" (--steps {asked:,} rounded down to whole updates of "
+               f"{config['num_envs'] * config['num_steps']:,})" if asked and asked != done else "")
+    lines = [f"trials: {len(summary['final_adherence'])}, {done:,} env steps each{rounded}, "
              f"{summary['wall_seconds']:.0f} s wall"]
     rate = summary.get("env_steps_per_second")
     if rate:
@@ -140,7 +158,7 @@ def format_summary(summary: dict) -> str:
     for i, (final, to90, reached99, length) in enumerate(zip(
             summary["final_adherence"], summary["steps_to_90"], to99,
             summary["final_episode_length"])):
-        lines.append(f"  trial {i}: final adherence {final:.3f}, 90% adherence at "
-                     f"{steps(to90)} steps, 99% (1,000 episodes pooled) at {steps(reached99)}, "
+        lines.append(f"  trial {i}: final adherence {final:.3f}, 90% adherence {at(to90)}, "
+                     f"99% (1,000 episodes pooled) {at(reached99)}, "
                      f"episode length {length:.1f}")
     return "\n".join(lines)

@@ -39,7 +39,7 @@ class TrainConfig:
     seed: int = 0
     """Seed of the first trial (trial i uses seed + i)."""
     total_steps: int = 1_000_000
-    """Environment steps per trial."""
+    """Environment steps per trial, rounded down to whole updates of num_envs x num_steps."""
     num_envs: int = 16
     """Parallel environments per trial."""
     num_steps: int = 1024
@@ -183,8 +183,12 @@ def field_docs(cls: type) -> dict[str, str]:
 
 
 def add_dataclass_arguments(parser: argparse.ArgumentParser, cls: type,
-                            skip: tuple[str, ...] = ()) -> None:
-    """One ``--flag`` per field; defaults left as None so explicit flags can be told apart."""
+                            skip: tuple[str, ...] = (),
+                            presets: dict[str, dict[str, Any]] | None = None) -> None:
+    """One ``--flag`` per field; defaults left as None so explicit flags can be told apart.
+
+    With ``presets`` (and a ``preset`` field naming the default one), each help line shows
+    the default that takes effect, the default preset's value, and what the others set."""
     docs = field_docs(cls)
     hints = typing.get_type_hints(cls)
     for f in fields(cls):
@@ -192,7 +196,7 @@ def add_dataclass_arguments(parser: argparse.ArgumentParser, cls: type,
             continue
         flag = "--" + f.name.replace("_", "-")
         hint, default = hints[f.name], f.default
-        help_text = f"{docs.get(f.name, '')} (default: {_show(default)})"
+        help_text = f"{docs.get(f.name, '')} (default: {_effective_default(cls, f, presets)})"
         if hint is bool:
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None,
                                 help=help_text)
@@ -205,6 +209,16 @@ def add_dataclass_arguments(parser: argparse.ArgumentParser, cls: type,
         else:
             parser.add_argument(flag, type=hint, default=None, help=help_text,
                                 metavar=hint.__name__.upper())
+
+
+def _effective_default(cls: type, f: dataclasses.Field, presets) -> str:
+    if not presets or not any(f.name in values for values in presets.values()):
+        return _show(f.default)
+    chosen = next(x.default for x in fields(cls) if x.name == "preset")
+    value = lambda name: presets[name].get(f.name, f.default)  # noqa: E731
+    others = ", ".join(f"{name}: {_show(value(name))}" for name in presets if name != chosen
+                       and value(name) != value(chosen))
+    return _show(value(chosen)) + (f"; --preset {others}" if others else "")
 
 
 def _show(value: Any) -> str:

@@ -151,6 +151,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
                    unit_scale=True, initial=done_updates * config.batch_size * config.seeds,
                    desc="training", disable=None if progress is None else False)
     compile_seconds, timed_steps, timed_seconds = None, 0, 0.0
+    compiled_chunks: set[int] = set()  # each chunk length is one program, compiled at first use
     try:
         while done_updates < config.num_updates:
             until_checkpoint = config.checkpoint_every - done_updates % config.checkpoint_every
@@ -162,8 +163,9 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
             seconds = time.perf_counter() - chunk_start
             faulthandler.cancel_dump_traceback_later()
             steps = chunk * config.batch_size * config.seeds
-            if compile_seconds is None:
-                compile_seconds = seconds  # the first call compiles; kept out of steps/s
+            if chunk not in compiled_chunks:  # it compiled (a ragged last chunk too): not timed
+                compiled_chunks.add(chunk)
+                compile_seconds = (compile_seconds or 0.0) + seconds
             else:
                 timed_steps, timed_seconds = timed_steps + steps, timed_seconds + seconds
             done_updates += chunk
@@ -201,7 +203,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
         "steps_to_99": [steps_to(pooled(rows, s, POOLED_EPISODES_99), 0.99)
                         for s in range(config.seeds)],
         "final_episode_length": [last[s]["episode_length"] for s in range(config.seeds)],
-        # after compilation (None when the whole run was the first, compiling, chunk)
+        # after compilation: the chunks of a length already compiled (None when there were none)
         "env_steps_per_second": (timed_steps / timed_seconds) if timed_seconds else None,
         "overall_env_steps_per_second": (done_updates * config.batch_size * config.seeds
                                          / max(wall, 1e-9)),
