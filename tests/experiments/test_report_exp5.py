@@ -54,35 +54,23 @@ def test_exp5_failed_and_not_run(tmp_path):
     assert "| Success | Failed (0/2) | **no** |" in row
 
 
-def test_reproduce_exp5_alone_writes_the_report(tmp_path, monkeypatch):
-    from normrl.cli import main
-    from normrl.train import ippo
-
-    calls = []
-
-    def run_exp5(out, **kw):  # the training itself is tested in tests/train/test_ippo.py
-        calls.append(kw)
-        fake_exp5(Path(out).parent)
-        return {}
-
-    monkeypatch.setattr(ippo, "run_exp5", run_exp5)
-    assert main(["reproduce", "exp5", "--seeds", "2", "--out", str(tmp_path)]) == 0
-    assert calls and calls[0]["seeds"] == 2
-    report = (tmp_path / "REPORT.md").read_text()
-    assert ROW in report and FIGURE in report
-
-
 @pytest.mark.slow  # one compile of the two-agent training program (~60 s on 2 cores)
-def test_tiny_exp5_run_is_reported(tmp_path):
-    from normrl.train.config import TrainConfig
-    from normrl.train.ippo import run_exp5
+def test_reproduce_exp5_alone_trains_and_writes_the_report(tmp_path, capsys):
+    """``normrl reproduce exp5`` on a tiny budget: the real run_exp5 (one update of the fast
+    preset per trial, in the 13-item market), its files, and the report built from them."""
+    from normrl.cli import main
 
-    config = TrainConfig(env="Market-v0", institution="market", view="abstract",
-                         reward="transitions", num_envs=8, num_steps=8, minibatch_size=64,
-                         hidden=(16,), anneal_lr=False)
-    run_exp5(tmp_path / "exp5", seeds=2, steps=8 * 8 * 10, items=3, max_steps=50, plan=1,
-             config=config)
-    report = write_report(tmp_path).read_text()
+    assert main(["reproduce", "exp5", "--preset", "fast", "--seeds", "2", "--steps", "8192",
+                 "--out", str(tmp_path)]) == 0
+    assert "exp5 written to" in capsys.readouterr().out
+    summary = json.loads((tmp_path / "exp5" / "summary.json").read_text())
+    curves = json.loads((tmp_path / "exp5" / "curves.json").read_text())
+    assert summary["config"]["seeds"] == 2 and summary["items"] == 13
+    assert summary["config"]["reward"] == "restart_after_violation"
+    assert curves["agents"] == ["robby", "kobby"] and curves["env_steps"] == [8192]
+    assert len(curves["adherence_rate"][0]) == 2  # [chunks, seeds]
+    assert summary["buyer_alone_optimum"] >= 3  # pick, reach the register, pay
+    report = (tmp_path / "REPORT.md").read_text()
     row = next(line for line in report.splitlines() if line.startswith(ROW))
     assert "lower bound: buyer alone" in row
-    assert FIGURE in report and (tmp_path / "figures" / "exp5.png").exists()
+    assert FIGURE in report and (tmp_path / "figures" / "exp5.png").stat().st_size > 1000

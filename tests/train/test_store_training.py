@@ -1,4 +1,5 @@
-"""Training on the real store: it learns, it resumes exactly, evaluation measures optimality."""
+"""Training on the real store: it resumes exactly, evaluation measures optimality, the
+throughput leaves compilation out. (That it learns: the README's main job, tests/test_readme.py.)"""
 
 from __future__ import annotations
 
@@ -24,15 +25,6 @@ def config(tmp_path, name, **changes) -> TrainConfig:
     base = TrainConfig(env="Store3-v0", view="abstract", reward="restart_after_violation",
                        out=str(tmp_path / name), **changes)
     return with_preset(base, EXPLICIT | set(changes)).validate()
-
-
-@pytest.mark.slow
-def test_small_run_learns_the_store(tmp_path):
-    cfg = config(tmp_path, "learn", total_steps=350_000, seeds=1, log_every=5)
-    summary = run_training(cfg, progress=False).summary
-    rows = read_metrics(tmp_path / "learn" / "metrics.csv")
-    assert rows[0]["adherence_rate"] < 0.15  # the untrained policy rarely adheres
-    assert summary["final_adherence"][0] > 0.5
 
 
 def test_resume_ends_with_the_same_metrics(tmp_path, monkeypatch):
