@@ -61,13 +61,9 @@ def test_fine_tuning_starts_from_the_source_policy(source, tmp_path, monkeypatch
 
 
 def test_fine_tuning_refuses_another_layout(source, tmp_path, capsys):
+    """``normrl train --init-from`` a store abstract-view policy into the standard view."""
     from normrl.cli import EXIT_BAD_INPUT, main
-    from normrl.train.checkpoint import CheckpointError
 
-    standard = tiny(tmp_path / "standard", view="standard", init_from=str(source))
-    with pytest.raises(CheckpointError, match="the policy was trained on observations of size"):
-        run_training(standard, progress=False)
-    assert not (tmp_path / "standard" / "checkpoint.npz").exists()
     out = tmp_path / "cli"
     argv = ["train", "--view", "standard", "--init-from", str(source), "--out", str(out),
             "--steps", "64", "--num-envs", "8", "--num-steps", "8", "--minibatch-size", "64",
@@ -76,7 +72,7 @@ def test_fine_tuning_refuses_another_layout(source, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(source) in err[0]
     assert "observations of size" in err[0] and "Only an abstract-view policy transfers" in err[0]
-    assert not (out / "metrics.csv").exists()
+    assert not (out / "metrics.csv").exists() and not (out / "checkpoint.npz").exists()
 
 
 def test_evaluate_names_the_goods_it_used_and_says_when_none_adheres(source, capsys):
