@@ -50,6 +50,9 @@ def test_the_summary_says_that_steps_were_rounded_down_to_whole_updates():
     first = format_summary(summary).splitlines()[0]
     assert f"{done:,} env steps each (--steps 100,000 rounded down to whole updates of " \
         f"{config.batch_size:,})" in first and done == 98_304
+    tiny = with_preset(TrainConfig(total_steps=1000))  # less than one update: one update
+    summary.update(config=tiny.to_json(), env_steps_per_seed=tiny.batch_size)
+    assert "(--steps 1,000 rounded up to whole updates of 8,192)" in format_summary(summary)
     exact = with_preset(TrainConfig(total_steps=done))
     summary["config"] = exact.to_json()
     assert "rounded" not in format_summary(summary)

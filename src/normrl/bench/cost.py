@@ -142,7 +142,8 @@ def cost_vs_length(envs: int = 4096, lengths: Sequence[int] = (10, 50, 200, 1000
             "max_ratio": MAX_RATIO, "meets_target": growth <= MAX_RATIO,
             "reference_growth_last_first": reference[last] / reference[first],
             "evaluate_prefixes_s": evaluate_s, "walk_steps": last,
-            "single_env_monitor_call_s": single_s, "monitor_equals_reference": walk_agrees and batch_agrees,
+            "single_env_monitor_call_s": single_s,
+            "monitor_equals_reference": walk_agrees and batch_agrees,
             "first_T": first, "last_T": last}
 
 

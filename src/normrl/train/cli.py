@@ -19,7 +19,7 @@ def add_train_parser(subparsers) -> None:
                     "hyper-parameters (fast, the default: tuned for a small CPU; paper: the "
                     "paper's); each default below is the one that takes effect, and explicit "
                     "flags win. --steps is rounded down to whole updates of "
-                    "num_envs x num_steps env steps.")
+                    "num_envs x num_steps env steps (at least one).")
     add_dataclass_arguments(parser, TrainConfig, presets=PRESETS)
     parser.add_argument("--steps", dest="total_steps", type=int, default=None,
                         help="alias of --total-steps")
@@ -145,8 +145,9 @@ def format_summary(summary: dict) -> str:
 
     done, config = summary["env_steps_per_seed"], summary.get("config", {})
     asked = config.get("total_steps")
-    rounded = (f" (--steps {asked:,} rounded down to whole updates of "
-               f"{config['num_envs'] * config['num_steps']:,})" if asked and asked != done else "")
+    rounded = (f" (--steps {asked:,} rounded {'down' if done < asked else 'up'} to whole "
+               f"updates of {config['num_envs'] * config['num_steps']:,})"
+               if asked and asked != done else "")
     lines = [f"trials: {len(summary['final_adherence'])}, {done:,} env steps each{rounded}, "
              f"{summary['wall_seconds']:.0f} s wall"]
     rate = summary.get("env_steps_per_second")

@@ -39,7 +39,7 @@ class TrainConfig:
     seed: int = 0
     """Seed of the first trial (trial i uses seed + i)."""
     total_steps: int = 1_000_000
-    """Environment steps per trial, rounded down to whole updates of num_envs x num_steps."""
+    """Environment steps per trial, rounded down to whole updates (num_envs x num_steps; ≥ 1)."""
     num_envs: int = 16
     """Parallel environments per trial."""
     num_steps: int = 1024
