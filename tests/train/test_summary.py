@@ -54,7 +54,7 @@ def test_the_summary_says_that_steps_were_rounded_down_to_whole_updates():
     summary.update(config=tiny.to_json(), env_steps_per_seed=tiny.batch_size)
     assert "(--steps 1,000 rounded up to whole updates of 8,192)" in format_summary(summary)
     exact = with_preset(TrainConfig(total_steps=done))
-    summary["config"] = exact.to_json()
+    summary.update(config=exact.to_json(), env_steps_per_seed=done)
     assert "rounded" not in format_summary(summary)
 
 
