@@ -210,6 +210,15 @@ def test_a_kill_between_update_checkpoints_keeps_the_timed_one(runs, tmp_path):
     finished = run_training(TrainConfig(out=str(out)), resume=True, progress=False)
     whole = json.loads((runs / "finished" / "summary.json").read_text())
     assert finished.summary["final_adherence"] == whole["final_adherence"]
+    # the violations committed before the kill come back from the checkpoint
+    assert finished.summary["training_violations"] == whole["training_violations"]
+
+
+def test_the_summary_counts_the_violations_committed_in_training(runs):
+    counts = json.loads((runs / "finished" / "summary.json").read_text())["training_violations"]
+    norms = len(json.loads((runs / "finished" / "summary.json").read_text())["norms"])
+    assert len(counts) == TINY.seeds and all(len(trial) == norms for trial in counts)
+    assert sum(map(sum, counts)) > 0  # an untrained policy in the store breaks norms
 
 
 def test_resume_without_a_checkpoint_creates_nothing(tmp_path):

@@ -158,6 +158,8 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
                                    opt_state=jax.vmap(trainer.optimizer.init)(source_params))
     norm_names = [str(n) for n in env.institution.norms]
     done_updates, previous_wall, kept = 0, 0.0, []
+    # every violation committed while training, per trial and norm, shielded or not
+    violations = np.zeros((config.seeds, len(norm_names)), np.int64)
     if resume:
         first = header
         runners, header = load_checkpoint(checkpoint_path, runners, schema=True)
@@ -168,6 +170,7 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
                               f"{', '.join(header['norms'])}; institution "
                               f"'{config.institution}' now has {', '.join(norm_names)}")
         done_updates, previous_wall = header["updates"], float(header["wall_seconds"])
+        violations = committed_violations(header, violations.shape, checkpoint_path)
         kept = rows_to_keep(out / "metrics.csv", columns(norm_names), done_updates,
                             config.seeds)
     # everything is validated: only now does the run directory change
@@ -195,6 +198,8 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
             chunk_start = time.perf_counter()
             runners, metrics = train_chunk_vmapped(trainer, runners, chunk, mesh)
             metrics = jax.device_get(metrics)
+            if "training_violations" in metrics:  # [seeds, chunk, N]
+                violations += np.asarray(metrics["training_violations"], np.int64).sum(axis=1)
             seconds = time.perf_counter() - chunk_start
             faulthandler.cancel_dump_traceback_later()
             steps = chunk * config.batch_size * config.seeds
@@ -220,7 +225,8 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
                                  "env_steps": done_updates * config.batch_size,
                                  "wall_seconds": wall, "norms": norm_names,
                                  "observation_size": env.observation_size,
-                                 "num_actions": env.num_actions, "view": config.view})
+                                 "num_actions": env.num_actions, "view": config.view,
+                                 "training_violations": violations.tolist()})
                 last_checkpoint = time.monotonic()
     finally:
         faulthandler.cancel_dump_traceback_later()
@@ -255,8 +261,28 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
         "wall_seconds": wall,
         "env_steps_per_seed": done_updates * config.batch_size,
         "norms": norm_names,
+        # per trial, one count per norm (in the order of norms) of the violations committed
+        # during training
+        "training_violations": violations.tolist(),
         "config": config.to_json(),
     }
     write_json_atomic(out / "summary.json", summary)
     return TrainResult(summary, runners, trainer)
 
+
+
+def committed_violations(header: dict, shape: tuple[int, int], path: Path) -> np.ndarray:
+    """The violations committed before the checkpoint (int64[seeds, N]), from its header;
+    zeros for a checkpoint written before the header kept them."""
+    value = header.get("training_violations")
+    if value is None:
+        return np.zeros(shape, np.int64)
+    try:
+        counts = np.asarray(value)
+        ok = counts.shape == shape and counts.dtype.kind in "iu" and (counts >= 0).all()
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise NormrlError(f"{path}: header field 'training_violations' must be {shape[0]} "
+                          f"lists of {shape[1]} counts, one per trial and norm")
+    return counts.astype(np.int64)
