@@ -145,13 +145,6 @@ def run_shell(block: Block, cwd: Path) -> None:
         check()
 
 
-# Blocks on pages this change could not edit that cannot run as they stand; each wants a
-# ``skip`` marker on its page. Keyed by page and the block's first line.
-UNMARKED = {
-    ("docs/experiments.md", "from normrl.experiments.report import write_report"):
-        "rewrites the report of a reproduce run directory the page assumes exists",
-}
-
 PAGES = [page for page in pages() if any(b.runs for b in blocks(page))]
 
 
@@ -160,8 +153,6 @@ def test_the_pages_blocks_run(page, scratch):
     namespace: dict = {"__name__": "__doc_block__"}
     for block in blocks(page):
         if not block.runs:
-            continue
-        if (block.where.split(":")[0], block.body.splitlines()[0]) in UNMARKED:
             continue
         for module in block.markers.get("needs", "").split():
             pytest.importorskip(module, reason=f"{block.where} needs {module}")
