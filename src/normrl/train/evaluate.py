@@ -224,7 +224,13 @@ def evaluate(env, env_params, act, episodes: int = 100, seed: int = 0, greedy: b
 
 
 def config_for(config: TrainConfig, **overrides) -> TrainConfig:
-    return replace(config, **{k: v for k, v in overrides.items() if v is not None})
+    """``config`` with the overrides that are not None. A policy moved to another environment
+    without a Goods of its own takes that environment's default grounding, not the training
+    one (the store's items are not in the factory yard)."""
+    changes = {k: v for k, v in overrides.items() if v is not None}
+    if changes.get("env", config.env) != config.env and "goods" not in changes:
+        changes["goods"] = ()
+    return replace(config, **changes)
 
 
 def planner_optimum(env, env_params, limit: int | None = None):
