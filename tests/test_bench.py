@@ -219,3 +219,15 @@ def test_sb3_steps_to_adherence_reports_its_curve():
     assert run["env_steps"] >= 256 and len(run["rollouts"]) >= 4
     assert all(steps > 0 for steps, _, _ in run["rollouts"])
     assert run["steps_to_threshold"] is None or run["steps_to_threshold"] <= run["env_steps"]
+
+
+def test_a_failing_section_exits_with_the_internal_error_status(monkeypatch, capsys):
+    import normrl.bench as bench
+    from normrl.errors import EXIT_INTERNAL_ERROR
+
+    def boom(sizes, log):
+        raise RuntimeError("boom")
+
+    monkeypatch.setitem(bench._RUNNERS, "env", boom)
+    assert main(["bench", "--quick", "--only", "env"]) == EXIT_INTERNAL_ERROR
+    assert "RuntimeError: boom" in capsys.readouterr().out

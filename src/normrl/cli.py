@@ -10,10 +10,9 @@ import traceback
 import warnings
 from collections.abc import Sequence
 
-from normrl.errors import NormrlError, NormrlWarning
+from normrl.errors import (EXIT_ADHERES, EXIT_BAD_INPUT, EXIT_DOES_NOT_ADHERE, EXIT_INTERNAL_ERROR,
+                           NormrlError, NormrlWarning)
 
-# 0 and 1 are verdicts (verify) or success (the other commands); 2 and 3 are never verdicts
-EXIT_ADHERES, EXIT_DOES_NOT_ADHERE, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130
 DEBUG_VARIABLE = "NORMRL_DEBUG"
 

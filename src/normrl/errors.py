@@ -11,6 +11,10 @@ import difflib
 from collections.abc import Iterable
 
 
+# the exit status of every ``normrl`` command: 0 and 1 are verdicts (verify) or success (the
+# other commands); 2 (bad input) and 3 (a bug) are never verdicts
+EXIT_ADHERES, EXIT_DOES_NOT_ADHERE, EXIT_BAD_INPUT, EXIT_INTERNAL_ERROR = 0, 1, 2, 3
+
 class NormrlError(Exception):
     """A user-facing error with an optional source location (lines and columns count from 1)."""
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from typing import Any, Literal, NamedTuple
 
-from normrl.errors import NormrlError
+from normrl.errors import EXIT_INTERNAL_ERROR, NormrlError
 
 
 class Row(NamedTuple):
@@ -80,7 +80,8 @@ def add_bench_parser(subparsers) -> None:
         description="Every performance figure in one run: the monitor (norm updates/s, cost "
                     "per step against trajectory length, against reelay), the environments, "
                     "PPO training (paper and fast presets, IPPO, the matmul roofline), "
-                    "the Gymnasium wrappers' overhead and Stable-Baselines3. Sections whose optional packages are missing say so.")
+                    "the Gymnasium wrappers' overhead and Stable-Baselines3. Sections whose "
+                    "optional packages are missing say so.")
     bench.add_argument("--quick", action="store_true",
                        help="small sizes: a smoke run in under two minutes")
     bench.add_argument("--json", metavar="FILE", help="also write every figure to FILE (JSON)")
@@ -150,4 +151,4 @@ def _bench(args) -> int:
         log(f"wrote {args.json}")
     failed = [name for name, data in figures.items()
               if isinstance(data, dict) and "error" in data]
-    return 1 if failed else 0
+    return EXIT_INTERNAL_ERROR if failed else 0  # a section that fails is a bug
