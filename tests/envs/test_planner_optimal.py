@@ -33,10 +33,16 @@ OBSERVATION_ONLY = ("motion", "executed", "last")
 
 
 def key_without(*names):
-    """A state batch's leaves except ``names``: states equal on them are merged."""
+    """A state batch's leaves except ``names`` (in the world's state, inside the norm
+    wrapper's): states equal on them are merged."""
+    def fields(state):
+        return {f.name: fields(value) if f.name == "inner" and dataclasses.is_dataclass(value)
+                else value
+                for f in dataclasses.fields(state) if (value := getattr(state, f.name)) is not None
+                and f.name not in names}
+
     def leaves(states):
-        return jax.tree.leaves({f.name: getattr(states, f.name)
-                                for f in dataclasses.fields(states) if f.name not in names})
+        return jax.tree.leaves(fields(states))
     return leaves
 
 
