@@ -159,7 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_train_parser(subparsers)
     add_evaluate_parser(subparsers)
-    from normrl.envs.render_cli import add_render_parser
+    from normrl.train.render_cli import add_render_parser
     from normrl.experiments.cli import add_reproduce_parser
 
     add_render_parser(subparsers)

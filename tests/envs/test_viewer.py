@@ -13,7 +13,7 @@ pytest.importorskip("PIL")
 
 from normrl.envs.drawing import NS_COLOURS
 from normrl.envs.registry import make
-from normrl.envs.render_cli import add_render_parser
+from normrl.train.render_cli import add_render_parser
 
 
 def test_frame_shows_world_and_norm_panel():
