@@ -69,7 +69,7 @@ def _load_run_checkpoint(path: str | Path):
 
 def _runner_template(config: TrainConfig):
     from normrl.train.ppo import init_vmapped
-    from normrl.train.run import trainer_for
+    from normrl.train.trainer import trainer_for
 
     trainer = trainer_for(config)
     return jax.eval_shape(lambda k: init_vmapped(trainer, k),

@@ -18,7 +18,6 @@ import dataclasses
 import faulthandler
 import time
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -27,51 +26,11 @@ import numpy as np
 from normrl._io import DirectoryLock, prepare_out, write_json_atomic
 from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
+from normrl.train.trainer import make_env, trainer_for  # noqa: F401 (also imported from here)
 
 CHECKPOINT = "checkpoint.npz"
 # besides every --checkpoint-every updates: a kill loses at most about this much work
 CHECKPOINT_SECONDS = 60.0
-
-
-def make_env(config: TrainConfig):
-    """The (env, params) of a config; the same objects for configs of the same environment,
-    so that trainers, and their compiled programs, can be shared (see :func:`trainer_for`)."""
-    return _make_env(config.env, config.institution, config.view, config.reward, config.goods,
-                     config.max_steps, config.frame_stack, config.step_penalty,
-                     config.near_radius, config.observe_at)
-
-
-@lru_cache(maxsize=32)
-def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
-              near_radius, observe_at):
-    import jax.numpy as jnp
-
-    from normrl.envs.registry import make
-
-    env, params = make(env_id, institution=institution, view=view, reward=reward,
-                       goods=list(goods) if goods else None, max_steps=max_steps,
-                       near_radius=near_radius, observe_at=observe_at)
-    params = params.replace(reward=params.reward._replace(step_penalty=jnp.float32(step_penalty)))
-    if frame_stack > 1:
-        from normrl.envs.wrappers import FrameStackObservation
-
-        env = FrameStackObservation(env, frame_stack)
-    return env, params
-
-
-@lru_cache(maxsize=32)
-def _trainer(config: TrainConfig):
-    from normrl.train.ppo import PPO
-    from normrl.train.ppo_recurrent import RecurrentPPO
-
-    env, env_params = make_env(config)
-    return (RecurrentPPO if config.recurrent else PPO)(config, env, env_params)
-
-
-def trainer_for(config: TrainConfig):
-    """One PPO object per training program: runs that differ only in where they write, which
-    seeds they start from or what they start from compile once."""
-    return _trainer(dataclasses.replace(config, out="", seed=0, init_from=""))
 
 
 @dataclass
