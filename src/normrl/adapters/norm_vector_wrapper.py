@@ -19,7 +19,7 @@ from normrl.adapters.norm_core import (
     compiled,
     resolve_setting,
 )
-from normrl.adapters.norm_wrapper import norm_observation_space, with_norms
+from normrl.adapters.norm_spaces import norm_observation_space, with_norms
 from normrl.semantics.automaton import stack_trees
 from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.semantics.timeline import write_trajectory

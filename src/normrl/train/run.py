@@ -26,7 +26,7 @@ import numpy as np
 from normrl._io import DirectoryLock, prepare_out, write_json_atomic
 from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
-from normrl.train.trainer import make_env, trainer_for  # noqa: F401 (also imported from here)
+from normrl.train.trainer import make_env, trainer_for
 
 CHECKPOINT = "checkpoint.npz"
 # besides every --checkpoint-every updates: a kill loses at most about this much work
