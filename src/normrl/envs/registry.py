@@ -38,15 +38,12 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from normrl.grounding import Grounding, load_grounding
-from normrl.institution import Institution, load_institution
+from normrl.envs.specs import resolve_grounding, resolve_institution  # noqa: F401 - re-exported
+from normrl.grounding import Grounding
+from normrl.institution import Institution
 
 if TYPE_CHECKING:
     from normrl.envs.base import Environment
-
-# shipped inside the package (the repository's top-level institutions/ links here)
-_INSTITUTIONS = Path(__file__).resolve().parents[1] / "institutions"
-
 
 @dataclass(frozen=True)
 class EnvEntry:
@@ -107,29 +104,6 @@ def register(env_id: str, entry: EnvEntry) -> None:
     MULTI_AGENT_ENV_IDS = tuple(k for k, e in REGISTRY.items() if e.multi_agent)
 
 
-def resolve_institution(institution: str | Path | Institution) -> Institution:
-    if isinstance(institution, Institution):
-        return institution
-    path = Path(institution)
-    if not path.suffix:
-        path = _INSTITUTIONS / f"{institution}.yaml"
-    if not path.exists():
-        raise FileNotFoundError(f"no institution file {path}; give a path or one of "
-                                "'store-basic', 'store'")
-    return load_institution(path)
-
-
-def _grounding(grounding: Grounding | dict | str | Path | None,
-               default: Grounding) -> Grounding:
-    if grounding is None:
-        return default
-    if isinstance(grounding, Grounding):
-        return grounding
-    if isinstance(grounding, dict):
-        return Grounding.from_dict(grounding)
-    return load_grounding(grounding)
-
-
 @lru_cache(maxsize=64)
 def _env(name: str, inst: Institution, items: int | None, view: str,
          observe_at: bool = False) -> Any:
@@ -165,7 +139,7 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
                           max_steps=max_steps, observe_at=observe_at, **world)
     default = entry.institution if entry is not None else "store-basic"
     env = _env(name, resolve_institution(institution or default), items, view, observe_at)
-    base = _grounding(grounding, env.default_grounding())
+    base = resolve_grounding(grounding, env.default_grounding())
     if goods is None:
         groundings = [base]
     else:

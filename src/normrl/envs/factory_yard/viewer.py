@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 
 from normrl.envs.drawing import ITEM_COLOURS, Scene, draw
-from normrl.envs.factory_yard.env import FactoryYardEnv
 from normrl.envs.factory_yard.types import FactoryState
-from normrl.envs.lattice import RAY_LENGTH, RAYS
+# env is a FactoryYardEnv (typed by its base: env.py imports this module to render)
+from normrl.envs.lattice import RAY_LENGTH, RAYS, LatticeWorld
 
 HATCH, GATE, GATE_OPEN = (250, 250, 250), (120, 80, 40), (200, 170, 120)
 
 
-def render(env: FactoryYardEnv, state: FactoryState, extra: tuple[str, ...] = ()) -> np.ndarray:
+def render(env: LatticeWorld, state: FactoryState, extra: tuple[str, ...] = ()) -> np.ndarray:
     boxes = np.asarray(env.belt_boxes(state))
     cells = [((int(y), int(x)), ITEM_COLOURS[k - 1], str(k))
              for (y, x), k in zip(np.asarray(env._belt), boxes) if k > 0]

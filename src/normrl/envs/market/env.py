@@ -86,6 +86,7 @@ from normrl.envs.market.types import (
     MarketState,
 )
 from normrl.envs.lattice import DIRECTIONS, RAY_LENGTH, RAYS, default_grounding
+from normrl.envs.specs import resolve_grounding, resolve_institution
 from normrl.envs.store.generator import FREE, ray_table
 from normrl.envs.store.types import ITEMS_13
 from normrl.grounding import Grounding
@@ -410,16 +411,14 @@ def make_market(name: str = ENV_ID, *, institution: InstitutionSpec = "market",
     one, each a name, path or :class:`Institution`, or an ``(institution, grounding)`` pair
     (default grounding: the market's, restricted to its names), e.g. ``("courtesy",)``.
     """
-    from normrl.envs.registry import _grounding, resolve_institution
-
     if name.removeprefix("normrl/") != ENV_ID:
         raise ValueError(f"make_market builds {ENV_ID}, not '{name}'")
     pairs = [e if isinstance(e, tuple) else (e, None) for e in extra_institutions]
     extras = tuple(resolve_institution(i) for i, _ in pairs)
     env = _market_env(resolve_institution(institution), items or 13, view, extras, observe_at)
-    base = _grounding(grounding, env.default_grounding())
+    base = resolve_grounding(grounding, env.default_grounding())
     names = [] if goods is None else [goods] if isinstance(goods, str) else list(goods)
     groundings = [base.replace(arts={"Goods": g}) for g in names] or [base]
-    extra_groundings = [None if g is None else _grounding(g, base) for _, g in pairs]
+    extra_groundings = [None if g is None else resolve_grounding(g, base) for _, g in pairs]
     return env, env.make_params(groundings, reward_family=reward, max_steps=max_steps,
                                 extra_groundings=extra_groundings, **world)

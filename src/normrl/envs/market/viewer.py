@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from normrl.envs.drawing import CELL, ITEM_COLOURS, RAY, TEXT, Scene, draw
-from normrl.envs.market.env import MarketEnv
 from normrl.envs.market.types import AGENTS, BEHAVIORS, KOBBY, ROBBY, MarketState
-from normrl.envs.lattice import RAY_LENGTH, RAYS
+# env is a MarketEnv (typed by its base: env.py imports this module to render)
+from normrl.envs.lattice import RAY_LENGTH, RAYS, LatticeWorld
 from normrl.envs.store.viewer import DOOR, DOOR_OPEN, REGISTER
 
 SELLER_COLOUR = (40, 160, 90)
@@ -25,7 +25,7 @@ def _rays(hit_dist: np.ndarray, heading: int) -> list[tuple[float, float]]:
              float(d) * RAY_LENGTH) for r, d in enumerate(hit_dist)]
 
 
-def scene(env: MarketEnv, state: MarketState, extra: tuple[str, ...] = ()) -> Scene:
+def scene(env: LatticeWorld, state: MarketState, extra: tuple[str, ...] = ()) -> Scene:
     objects = env.domain.objects
     boxes = [((int(c[0]), int(c[1])), ITEM_COLOURS[i], objects[i][0].upper())
              for i, c in enumerate(np.asarray(state.item_cell)) if c[0] >= 0]
@@ -69,7 +69,7 @@ def _paint_robot(image: np.ndarray, cell: tuple[int, int], heading: int,
     return np.asarray(picture)
 
 
-def render(env: MarketEnv, state: MarketState, extra: tuple[str, ...] = ()) -> np.ndarray:
+def render(env: LatticeWorld, state: MarketState, extra: tuple[str, ...] = ()) -> np.ndarray:
     """uint8[H, W, 3] picture of an (unbatched) state: both robots and the norm panel."""
     image = draw(scene(env, state, extra))
     _, hit_dist = (np.asarray(a) for a in env.ray_hits(state))

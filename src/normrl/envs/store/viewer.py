@@ -9,14 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 from normrl.envs.drawing import ITEM_COLOURS, Scene, draw
-from normrl.envs.lattice import RAY_LENGTH, RAYS
-from normrl.envs.store.env import StoreEnv
+# env is a StoreEnv (typed by its base: env.py imports this module to render)
+from normrl.envs.lattice import RAY_LENGTH, RAYS, LatticeWorld
 from normrl.envs.store.types import StoreState
 
 REGISTER, DOOR, DOOR_OPEN = (250, 250, 250), (120, 80, 40), (200, 170, 120)
 
 
-def ray_segments(env: StoreEnv, state: StoreState) -> list[tuple[float, float]]:
+def ray_segments(env: LatticeWorld, state: StoreState) -> list[tuple[float, float]]:
     """(angle, length in cells) of each ray as the sensor sees it."""
     _, hit_dist = env.ray_hits(state)
     heading = int(state.heading)
@@ -24,7 +24,7 @@ def ray_segments(env: StoreEnv, state: StoreState) -> list[tuple[float, float]]:
              float(d) * RAY_LENGTH) for r, d in enumerate(np.asarray(hit_dist))]
 
 
-def scene(env: StoreEnv, state: StoreState, extra: tuple[str, ...] = ()) -> Scene:
+def scene(env: LatticeWorld, state: StoreState, extra: tuple[str, ...] = ()) -> Scene:
     objects = env.domain.objects
     boxes = []
     for i, cell in enumerate(np.asarray(state.item_cell)):
@@ -43,6 +43,6 @@ def scene(env: StoreEnv, state: StoreState, extra: tuple[str, ...] = ()) -> Scen
                  extra=(f"step {int(state.t)}   ($ register, brown door)",) + tuple(extra))
 
 
-def render(env: StoreEnv, state: StoreState, extra: tuple[str, ...] = ()) -> np.ndarray:
+def render(env: LatticeWorld, state: StoreState, extra: tuple[str, ...] = ()) -> np.ndarray:
     """uint8[H, W, 3] picture of an (unbatched) state."""
     return draw(scene(env, state, extra))
