@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-_LAZY = {"PPO": "normrl.train.ppo", "train": "normrl.train.ppo",
+_LAZY = {"PPO": "normrl.train.ppo", "train": "normrl.train.trainer",
          "TrainConfig": "normrl.train.config"}
 
 

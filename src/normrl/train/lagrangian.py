@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from normrl.errors import NormrlError
+from normrl.train.advantages import gae
 from normrl.train.config import check_cost_limits
 
 
@@ -27,7 +28,7 @@ class Constraint(NamedTuple):
     episode_cost: jax.Array  # float32[E, K]: the cost so far of each environment's episode
 
 
-class CostBatch(NamedTuple):  # what :func:`normrl.train.ppo.gae` reads
+class CostBatch(NamedTuple):  # what :func:`normrl.train.advantages.gae` reads
     reward: jax.Array
     value: jax.Array
     done: jax.Array
@@ -67,8 +68,6 @@ def penalised_advantage(reward_adv: jax.Array, cost_adv: jax.Array,
 def cost_gae(costs: jax.Array, values: jax.Array, done: jax.Array, last_value: jax.Array,
              gamma: float, lam: float) -> tuple[jax.Array, jax.Array]:
     """GAE advantages and targets of each cost ([T, E, K] costs and values, [T, E] done)."""
-    from normrl.train.ppo import gae
-
     def one(cost, value, last):
         return gae(CostBatch(cost, value, done), last, gamma, lam)
 

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import optax
 
 from normrl.train import lagrangian, masking
+from normrl.train.advantages import gae  # noqa: F401 - ippo and ppo_recurrent import it from here
 from normrl.train.config import TrainConfig
 from normrl.train.networks import actor_critic, apply_mlp, init_actor_critic, init_mlp
 from normrl.train.shuffle import shuffled_indices
@@ -352,20 +353,6 @@ def add_ended_episodes(stats: dict, info: dict) -> dict:
     return stats
 
 
-def gae(batch: Transition, last_value: jax.Array, gamma: float, lam: float):
-    """Generalised advantage estimates and value targets, by a reverse scan over time."""
-    def backward(carry, transition):
-        advantage, next_value = carry
-        not_done = 1.0 - transition.done.astype(jnp.float32)
-        delta = transition.reward + gamma * next_value * not_done - transition.value
-        advantage = delta + gamma * lam * not_done * advantage
-        return (advantage, transition.value), advantage
-
-    _, advantages = jax.lax.scan(backward, (jnp.zeros_like(last_value), last_value), batch,
-                                 reverse=True)
-    return advantages, advantages + batch.value
-
-
 def over_seeds(fn, *args):
     """``jax.vmap(fn)(*args)`` over the leading seed axis; one seed runs unbatched (a vmap of
     size 1 turns every matmul into a batched one, which XLA's CPU backend runs ~20% slower)."""
@@ -396,16 +383,3 @@ def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int, mesh=No
 @partial(jax.jit, static_argnums=0)
 def init_vmapped(trainer: PPO, keys: jax.Array) -> Runner:
     return over_seeds(trainer.init, keys)
-
-
-def train(env, env_params, config: TrainConfig | None = None, seeds: int = 1):
-    """Train PPO on any functional environment (for instance one :func:`normrl.wrap` made),
-    every seed at once: ``(runners, metrics)``, each with a leading seed axis and the metrics
-    with an update axis after it. The config's ``env``, ``institution``, ``view`` and such
-    are not read: the environment is the one given."""
-    from normrl.train.ppo_recurrent import RecurrentPPO
-
-    config = (config or TrainConfig()).validate()
-    trainer = (RecurrentPPO if config.recurrent else PPO)(config, env, env_params)
-    runners = init_vmapped(trainer, jax.random.split(jax.random.key(config.seed), seeds))
-    return train_chunk_vmapped(trainer, runners, config.num_updates)

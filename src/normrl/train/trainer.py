@@ -1,5 +1,10 @@
 """The environment and the PPO trainer of a training config, cached so that runs of one program
-(and the evaluation of their checkpoints) share the compiled code."""
+(and the evaluation of their checkpoints) share the compiled code; :func:`train` for any
+functional environment.
+
+JAX, the environments and the trainers load on first use: importing this module (or
+:mod:`normrl.train.run`) leaves the XLA host device count settable
+(:func:`normrl.train.devices.request_host_devices`)."""
 
 from __future__ import annotations
 
@@ -48,3 +53,19 @@ def trainer_for(config: TrainConfig):
     """One PPO object per training program: runs that differ only in where they write, which
     seeds they start from or what they start from compile once."""
     return _trainer(dataclasses.replace(config, out="", seed=0, init_from=""))
+
+
+def train(env, env_params, config: TrainConfig | None = None, seeds: int = 1):
+    """Train PPO on any functional environment (for instance one :func:`normrl.wrap` made),
+    every seed at once: ``(runners, metrics)``, each with a leading seed axis and the metrics
+    with an update axis after it. The config's ``env``, ``institution``, ``view`` and such
+    are not read: the environment is the one given."""
+    import jax
+
+    from normrl.train.ppo import PPO, init_vmapped, train_chunk_vmapped
+    from normrl.train.ppo_recurrent import RecurrentPPO
+
+    config = (config or TrainConfig()).validate()
+    trainer = (RecurrentPPO if config.recurrent else PPO)(config, env, env_params)
+    runners = init_vmapped(trainer, jax.random.split(jax.random.key(config.seed), seeds))
+    return train_chunk_vmapped(trainer, runners, config.num_updates)
