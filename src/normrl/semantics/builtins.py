@@ -14,7 +14,7 @@ from __future__ import annotations
 from itertools import product
 
 from normrl.semantics.ops import activations, all_agents, all_pairs, any_pair, at_target, uses
-from normrl.semantics.qualifiers import Qualifier
+from normrl.semantics.qualifier import Qualifier
 
 
 def _ever_active(prefix, a, b):
