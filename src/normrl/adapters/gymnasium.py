@@ -23,6 +23,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from normrl.semantics.reference import FULFILLED, VIOLATED
+
 ENTRY = "normrl.adapters.gymnasium"
 
 
@@ -37,7 +39,7 @@ def _info(info: dict, index: Any = ()) -> dict[str, Any]:
 
 
 def _reset_info(ns: np.ndarray) -> dict[str, Any]:
-    return {"ns": ns, "cost": (ns == 2).sum(-1), "adheres": (ns == 1).all(-1)}
+    return {"ns": ns, "cost": (ns == VIOLATED).sum(-1), "adheres": (ns == FULFILLED).all(-1)}
 
 
 class _KeyStream:

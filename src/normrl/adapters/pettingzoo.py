@@ -23,6 +23,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from normrl.semantics.reference import FULFILLED, VIOLATED
+
 
 def _make(env_id: str, **kwargs: Any):
     from normrl.envs.market.env import ENV_ID, make_market
@@ -76,7 +78,7 @@ class NormParallelEnv(ParallelEnv):
         return {a: obs[i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self, ns: np.ndarray) -> dict[str, dict[str, Any]]:
-        shared = {"ns": ns, "cost": int((ns == 2).sum()), "adheres": bool((ns == 1).all())}
+        shared = {"ns": ns, "cost": int((ns == VIOLATED).sum()), "adheres": bool((ns == FULFILLED).all())}
         return {a: dict(shared) for a in self.agents}
 
     def reset(self, seed: int | None = None, options: dict | None = None):

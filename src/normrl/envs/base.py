@@ -37,6 +37,7 @@ import numpy as np
 
 from normrl.errors import NormrlError
 from normrl.grounding import GroundingMasks
+from normrl.semantics.reference import FULFILLED, VIOLATED
 
 State = TypeVar("State")
 Params = TypeVar("Params")
@@ -96,8 +97,8 @@ def split_step(out: Any, kind: str = "environment"):
 
 
 def norm_info(ns: jax.Array, final: jax.Array) -> Info:
-    return {"ns": ns, "cost": jnp.sum(ns == 2).astype(jnp.int32),
-            "adheres": jnp.all(ns == 1), "final": final}
+    return {"ns": ns, "cost": jnp.sum(ns == VIOLATED).astype(jnp.int32),
+            "adheres": jnp.all(ns == FULFILLED), "final": final}
 
 
 class Environment(Generic[State, Params]):

@@ -19,6 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.semantics.reference import VIOLATED
+
 CHUNK = 256  # states expanded per jitted call; one compile serves every level and params
 
 
@@ -40,7 +42,7 @@ def _expander(env):
             return jax.vmap(lambda a: env.step(jax.random.key(0), state, a, params))(actions)
 
         _, nxt, _, terminated, _, info = jax.vmap(one)(states)
-        dead = jnp.any((info["ns"] == 2) & info["final"], axis=-1) | (terminated
+        dead = jnp.any((info["ns"] == VIOLATED) & info["final"], axis=-1) | (terminated
                                                                         & ~info["adheres"])
         return nxt, info["adheres"], dead
 

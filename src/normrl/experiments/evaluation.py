@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from normrl.semantics.reference import VIOLATED
+
 
 @dataclass(frozen=True)
 class TrialResult:
@@ -91,7 +93,7 @@ def evaluate_trials(checkpoint: Path, env: str | None = None, institution: str |
                                                 seed, max_steps=config.max_steps)
     length = np.asarray(length).reshape(trials, episodes)
     adheres = np.asarray(adheres).reshape(trials, episodes)
-    violated = (np.asarray(ns) == 2).reshape(trials, episodes, -1)
+    violated = (np.asarray(ns) == VIOLATED).reshape(trials, episodes, -1)
 
     optimal = np.full((trials, episodes), np.nan)
     per_trial = min(episodes, math.ceil(plan / trials)) if plan > 0 else 0

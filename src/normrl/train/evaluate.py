@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.semantics.reference import VIOLATED
 from normrl.train.checkpoint import (CheckpointError, check_against_run, load_checkpoint,
                                      read_header)
 from normrl.train.config import TrainConfig
@@ -219,7 +220,7 @@ def evaluate(env, env_params, act, episodes: int = 100, seed: int = 0, greedy: b
         if both.any():
             ratio = float(np.mean(length[both] / optimal[both]))
     return Evaluation(episodes, float(adheres.mean()), float(length.mean()), mean_optimal, ratio,
-                      [float(x) for x in (ns == 2).mean(axis=0)],
+                      [float(x) for x in (ns == VIOLATED).mean(axis=0)],
                       [str(n) for n in env.institution.norms])
 
 

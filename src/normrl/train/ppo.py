@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.train import lagrangian, masking
 from normrl.train.advantages import gae  # noqa: F401 - ippo and ppo_recurrent import it from here
 from normrl.train.config import TrainConfig
@@ -154,7 +155,7 @@ class PPO:
     def _env_step_costs(self, runner: Runner, stats: dict, key: jax.Array, action: jax.Array):
         """:meth:`_env_step` and the step's costs (float32[E, K] with --cost-limit, else ())."""
         from normrl.envs.base import batch_step_autoreset
-        from normrl.functional.shield import VIOLATED, norm_states, step_costs
+        from normrl.functional.shield import norm_states, step_costs
 
         obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
             self.env, key, runner.env_state, action, self.env_params, self.config.reset_ratio)
@@ -348,8 +349,8 @@ def add_ended_episodes(stats: dict, info: dict) -> dict:
         stats["adherence"] = stats["adherence"] + (info["adheres"] * ended).sum()
     if "ns" in info:
         ns = info["ns"]
-        stats["fulfilled"] = stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0)
-        stats["violated"] = stats["violated"] + ((ns == 2) * ended[:, None]).sum(0)
+        stats["fulfilled"] = stats["fulfilled"] + ((ns == FULFILLED) * ended[:, None]).sum(0)
+        stats["violated"] = stats["violated"] + ((ns == VIOLATED) * ended[:, None]).sum(0)
     return stats
 
 
