@@ -13,7 +13,8 @@ import pytest
 
 from normrl.envs.base import Environment, norm_info
 from normrl.train.config import TrainConfig
-from normrl.train.ippo import IPPO, init_vmapped, run_exp5, train_chunk_vmapped
+from normrl.experiments.exp5 import run_exp5
+from normrl.train.ippo import IPPO, init_vmapped, train_chunk_vmapped
 
 LENGTH = 5
 

@@ -67,7 +67,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     names, budget = list(args.experiments), budget_from_args(args)
     if "exp5" in names:  # two agents: trained by independent PPO, reported beside the table
         from normrl.train.config import TrainConfig, with_preset
-        from normrl.train.ippo import run_exp5
+        from normrl.experiments.exp5 import run_exp5
 
         names.remove("exp5")
         # shaping B (restart_after_violation), the family that learned Experiment 4 best: with

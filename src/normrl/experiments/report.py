@@ -1,9 +1,9 @@
 """``OUT/REPORT.md``, for a reader of the paper: its summary table beside ours, the criterion,
 per experiment a figure and a three-line verdict, then every setting's numbers; all read back
 from what ``OUT`` holds (so a report can be rewritten at any time, and settings not run yet
-show as such). Experiment 5
-(two agents, ``OUT/exp5/`` as :func:`normrl.train.ippo.run_exp5` writes it) has a row and a
-figure of its own: it is trained by independent PPO, outside the settings table."""
+show as such). Experiment 5 (two agents, ``OUT/exp5/`` as
+:func:`normrl.experiments.exp5.run_exp5` writes it) has a row and a figure of its own: it is
+trained by independent PPO, outside the settings table."""
 
 from __future__ import annotations
 
@@ -92,7 +92,8 @@ class Result(_Verdict):
 
 @dataclass(frozen=True)
 class Exp5Result(_Verdict):
-    """``OUT/exp5``: the summary and per-chunk curves of :func:`normrl.train.ippo.run_exp5`."""
+    """``OUT/exp5``: the summary and per-chunk curves of
+    :func:`normrl.experiments.exp5.run_exp5`."""
 
     not_run = "not run (`normrl reproduce exp5`)"
 

@@ -13,20 +13,19 @@ no weights and no gradients, only the trajectory (paper, Experiment 5). Padded a
 seller has 7 standard actions, the buyer 8) do nothing, like the abstract view's acts that
 ground no behavior of an agent, and are left to the policy to ignore.
 
-:func:`run_exp5` trains both robots of ``Market-v0`` over seeds and writes per-agent curves.
+:func:`normrl.experiments.exp5.run_exp5` trains both robots of ``Market-v0`` over seeds and
+writes per-agent curves.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from normrl._io import write_json_atomic
 from normrl.envs.base import batch_step_autoreset
 from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
@@ -208,82 +207,3 @@ def _pooled(values: np.ndarray, episodes: np.ndarray) -> np.ndarray:
     w = episodes.reshape(episodes.shape + (1,) * (values.ndim - 2))
     total = np.maximum(w.sum(axis=1), 1e-9)
     return (values * w).sum(axis=1) / total if values.ndim >= 2 else values
-
-
-def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items: int = 13,
-             reward: str = "restart_after_violation", max_steps: int = 2000, plan: int = 8,
-             config: TrainConfig | None = None) -> dict[str, Any]:
-    """Experiment 5: buyer and seller trained in parallel (abstract view, shaping).
-
-    Writes ``out/curves.json`` (per chunk: env steps; per seed and agent: episode return;
-    per seed: joint adherence rate and episode length), ``out/summary.json`` and, with
-    matplotlib, ``out/exp5.png`` (mean with a band and the best seed, per agent). The
-    summary sets the final episode length against a lower bound: the mean over ``plan``
-    random starts of the buyer's optimum alone (:mod:`normrl.envs.market.planner`).
-    """
-    from normrl.envs.market import make_market
-    from normrl.train.config import with_preset
-
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    # ``reward`` only picks the family of the default config; a given config keeps its own
-    base = config or with_preset(TrainConfig(  # type: ignore[arg-type]
-        env="Market-v0", institution="market", view="abstract", reward=reward))
-    config = dataclasses.replace(base, total_steps=steps, seeds=seeds, max_steps=max_steps,
-                                 env="Market-v0").resolved().validate()
-    env, params = make_market(institution=config.institution, items=items, view=config.view,
-                              reward=config.reward, max_steps=max_steps)
-    _, metrics = train_seeds(config, env, params, seeds)
-    chunks = metrics["episode_return"].shape[0]
-    per_chunk = max(1, config.num_updates // 10)
-    env_steps = [(i + 1) * per_chunk * config.batch_size for i in range(chunks)]
-    curves = {"env_steps": env_steps, "agents": list(env.agents),
-              "episode_return": metrics["episode_return"].tolist(),  # [C, S, A]
-              "adherence_rate": metrics["adherence_rate"].tolist(),  # [C, S]
-              "episode_length": metrics["episode_length"].tolist()}
-    write_json_atomic(out / "curves.json", curves)
-    final = {"final_adherence_rate": float(metrics["adherence_rate"][-1].mean()),
-             "final_episode_length": float(metrics["episode_length"][-1].mean()),
-             "final_return": dict(zip(env.agents, metrics["episode_return"][-1].mean(0).tolist())),
-             "config": config.to_json(), "items": items}
-    if plan > 0:
-        bound = _buyer_alone_bound(env, params, plan, max_steps)
-        final["buyer_alone_optimum"] = bound
-        final["length_over_bound"] = final["final_episode_length"] / bound
-    write_json_atomic(out / "summary.json", final)
-    _plot(out / "exp5.png", env_steps, metrics["episode_return"], env.agents)
-    return final
-
-
-def _buyer_alone_bound(env, params, starts: int, max_steps: int) -> float:
-    from normrl.envs.market.planner import buyer_alone_plan
-
-    lengths = []
-    for i in range(starts):  # a handful of planner calls, outside any compiled loop
-        _, state = env.jit_reset(jax.random.key(10_000 + i), params)
-        lengths.append(len(buyer_alone_plan(env, state, max_steps)))
-    return float(np.mean(lengths))
-
-
-def _plot(path: Path, env_steps: list[int], returns: np.ndarray, agents: tuple[str, ...]) -> None:
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:  # plotting is an optional extra
-        return
-    fig, (mean_ax, best_ax) = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
-    best = int(np.argmax(returns[-1].sum(-1)))
-    for a, name in enumerate(agents):
-        r = returns[:, :, a]
-        mean, std = r.mean(1), r.std(1)
-        mean_ax.plot(env_steps, mean, label=name)
-        mean_ax.fill_between(env_steps, mean - std, mean + std, alpha=0.25)
-        best_ax.plot(env_steps, r[:, best], label=name)
-    mean_ax.set(title=f"mean ± std over {returns.shape[1]} seeds", xlabel="env steps",
-                ylabel="episode return")
-    best_ax.set(title=f"best seed ({best})", xlabel="env steps")
-    mean_ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)

@@ -1,0 +1,72 @@
+"""Experiment 5: buyer and seller of ``Market-v0`` trained in parallel by independent PPO
+(:mod:`normrl.train.ippo`) over seeds, with per-agent curves, a summary and the figure."""
+
+from __future__ import annotations
+
+import dataclasses
+from importlib.util import find_spec
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from normrl._io import write_json_atomic
+from normrl.envs.market import make_market
+from normrl.envs.market.planner import buyer_alone_plan
+from normrl.experiments.curves import exp5_curves, plot_exp5
+from normrl.experiments.report import EXP5_TITLE
+from normrl.train.config import TrainConfig, with_preset
+from normrl.train.ippo import train_seeds
+
+
+def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items: int = 13,
+             reward: str = "restart_after_violation", max_steps: int = 2000, plan: int = 8,
+             config: TrainConfig | None = None) -> dict[str, Any]:
+    """Experiment 5: buyer and seller trained in parallel (abstract view, shaping).
+
+    Writes ``out/curves.json`` (per chunk: env steps; per seed and agent: episode return;
+    per seed: joint adherence rate and episode length), ``out/summary.json`` and, with
+    matplotlib, ``out/exp5.png`` (the report's figure,
+    :func:`~normrl.experiments.curves.plot_exp5`). The summary sets the final episode length
+    against a lower bound: the mean over ``plan`` random starts of the buyer's optimum alone
+    (:mod:`normrl.envs.market.planner`).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    # ``reward`` only picks the family of the default config; a given config keeps its own
+    base = config or with_preset(TrainConfig(  # type: ignore[arg-type]
+        env="Market-v0", institution="market", view="abstract", reward=reward))
+    config = dataclasses.replace(base, total_steps=steps, seeds=seeds, max_steps=max_steps,
+                                 env="Market-v0").resolved().validate()
+    env, params = make_market(institution=config.institution, items=items, view=config.view,
+                              reward=config.reward, max_steps=max_steps)
+    _, metrics = train_seeds(config, env, params, seeds)
+    chunks = metrics["episode_return"].shape[0]
+    per_chunk = max(1, config.num_updates // 10)
+    env_steps = [(i + 1) * per_chunk * config.batch_size for i in range(chunks)]
+    curves = {"env_steps": env_steps, "agents": list(env.agents),
+              "episode_return": metrics["episode_return"].tolist(),  # [C, S, A]
+              "adherence_rate": metrics["adherence_rate"].tolist(),  # [C, S]
+              "episode_length": metrics["episode_length"].tolist()}
+    write_json_atomic(out / "curves.json", curves)
+    final = {"final_adherence_rate": float(metrics["adherence_rate"][-1].mean()),
+             "final_episode_length": float(metrics["episode_length"][-1].mean()),
+             "final_return": dict(zip(env.agents, metrics["episode_return"][-1].mean(0).tolist())),
+             "config": config.to_json(), "items": items}
+    if plan > 0:
+        bound = _buyer_alone_bound(env, params, plan, max_steps)
+        final["buyer_alone_optimum"] = bound
+        final["length_over_bound"] = final["final_episode_length"] / bound
+    write_json_atomic(out / "summary.json", final)
+    if find_spec("matplotlib") is not None:  # the figure needs the optional plot extra
+        plot_exp5(exp5_curves(out), out / "exp5.png", EXP5_TITLE)
+    return final
+
+
+def _buyer_alone_bound(env, params, starts: int, max_steps: int) -> float:
+    lengths = []
+    for i in range(starts):  # a handful of planner calls, outside any compiled loop
+        _, state = env.jit_reset(jax.random.key(10_000 + i), params)
+        lengths.append(len(buyer_alone_plan(env, state, max_steps)))
+    return float(np.mean(lengths))
