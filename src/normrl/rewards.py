@@ -28,10 +28,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from normrl._names import REWARD_FAMILIES
 from normrl.semantics.reference import FULFILLED, NEUTRAL, VIOLATED
 from normrl.semantics.xp import ArrayNamespace, jax_namespace, namespace
 
-FAMILIES = ("adherence", "transitions", "stop_after_violation", "restart_after_violation")
+FAMILIES = REWARD_FAMILIES
 STEP_PENALTY = 1e-4
 
 

@@ -26,15 +26,11 @@ grounding maps that act to.
 
 from __future__ import annotations
 
-from typing import Literal
-
 import jax
 import jax.numpy as jnp
 
+from normrl._names import VIEWS, View  # noqa: F401 - re-exported
 from normrl.grounding import GroundingMasks
-
-View = Literal["standard", "abstract"]
-VIEWS: tuple[View, ...] = ("standard", "abstract")
 
 
 def check_view(view: str) -> View:

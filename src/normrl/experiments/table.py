@@ -9,18 +9,17 @@ policy of another (training) setting somewhere else: a new grounding or another 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, TypeAlias
+from typing import TypeAlias
 
-View = Literal["standard", "abstract"]
-Reward = Literal["adherence", "transitions", "stop_after_violation", "restart_after_violation"]
+from normrl._names import ITEMS_13, View
+from normrl._names import RewardFamily as Reward
 
 PAPER_STEPS = 4_000_000  # "up to 4M steps" per trial (docs/semantics.md §7)
 FINE_TUNE_STEPS = 200_000  # Exp 3 B2
 
 # The 13 item types of Store-v0. The 'beyond' setting grounds Goods to a subset in training
 # and evaluates on the rest; drill is held out so that Exp 3 A's item is unseen there too.
-STORE_ITEMS = ("battery", "drill", "ax", "screwdriver", "hammer", "wrench", "pliers", "tape",
-               "glue", "nails", "ladder", "rope", "flashlight")
+STORE_ITEMS = ITEMS_13
 SEEN_ITEMS = ("battery", "ax", "screwdriver", "hammer", "wrench", "pliers", "tape", "glue",
               "nails")
 HELD_OUT_ITEMS = tuple(item for item in STORE_ITEMS if item not in SEEN_ITEMS)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, fields
 from functools import cache
 from typing import Any, Literal, get_args, get_origin
 
+from normrl._names import RewardFamily, View
 from normrl.errors import NormrlError
 
 
@@ -27,10 +28,9 @@ class TrainConfig:
     returning (env, params)."""
     institution: str = "store-basic"
     """Institution: store-basic (3 norms), store (5 norms) or a YAML path."""
-    view: Literal["standard", "abstract"] = "abstract"
+    view: View = "abstract"
     """Observation and action view."""
-    reward: Literal["adherence", "transitions", "stop_after_violation",
-                    "restart_after_violation"] = "restart_after_violation"
+    reward: RewardFamily = "restart_after_violation"
     """Norm reward family."""
     goods: tuple[str, ...] = ()
     """Goods grounding: one item, or several to draw one per episode (default: the domain's)."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from normrl._names import VIEWS
 from normrl.envs.registry import ENV_IDS
 
 
@@ -26,7 +27,7 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
                         help="who acts: uniform random actions or the exact shortest plan")
     render.add_argument("--institution", default=None,
                         help="store-basic (default), store, or an institution YAML file")
-    render.add_argument("--view", choices=("standard", "abstract"), default="standard")
+    render.add_argument("--view", choices=VIEWS, default="standard")
     render.add_argument("--items", type=int, choices=(3, 13), default=None,
                         help="store size (Store-v0 only)")
     render.add_argument("--goods", default=None, help="the object grounded to Goods")

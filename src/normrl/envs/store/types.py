@@ -5,6 +5,7 @@ from __future__ import annotations
 import chex
 import jax
 
+from normrl._names import ITEMS_13
 from normrl.envs.lattice import DIRECTIONS as DIRECTIONS  # where it used to be
 from normrl.grounding import GroundingMasks
 
@@ -13,8 +14,6 @@ BEHAVIORS = ("forward", "backward", "left", "right", "wait", "pick", "transfer",
 FORWARD, BACKWARD, LEFT, RIGHT, WAIT, PICK, TRANSFER, OPEN_DOOR = range(len(BEHAVIORS))
 # the abstract view keeps these behaviors as they are; every other action is an act
 MOVEMENT = (FORWARD, BACKWARD, LEFT, RIGHT, WAIT)
-ITEMS_13 = ("battery", "drill", "ax", "screwdriver", "hammer", "wrench", "pliers", "tape",
-            "glue", "nails", "ladder", "rope", "flashlight")
 ITEMS_3 = ITEMS_13[:3]
 FIXED_OBJECTS = ("register", "door")
 
