@@ -32,6 +32,8 @@ Parameters (all keyword, all optional):
 
 from __future__ import annotations
 
+import importlib
+import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -39,6 +41,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from normrl.envs.specs import resolve_grounding, resolve_institution  # noqa: F401 - re-exported
+from normrl.errors import NormrlError
 from normrl.grounding import Grounding
 from normrl.institution import Institution
 
@@ -59,6 +62,7 @@ class EnvEntry:
 
 def _store(num_items: int | None):
     def world(institution, items, view, observe_at):
+        # JAX loads when an environment is built: the CLI reads ENV_IDS without it
         from normrl.envs.store.env import StoreEnv
 
         if num_items is not None and items not in (None, num_items):
@@ -70,7 +74,7 @@ def _store(num_items: int | None):
 
 
 def _factory_yard(institution, items, view, observe_at):
-    from normrl.envs.factory_yard.env import FactoryYardEnv
+    from normrl.envs.factory_yard.env import FactoryYardEnv  # JAX loads when one is built
 
     if items is not None:
         raise ValueError("FactoryYard-v0 takes no 'items'")
@@ -78,7 +82,7 @@ def _factory_yard(institution, items, view, observe_at):
 
 
 def _market(*args, **kwargs):
-    from normrl.envs.market.env import make_market
+    from normrl.envs.market.env import make_market  # JAX loads when an environment is built
 
     return make_market(*args, **kwargs)
 
@@ -109,7 +113,7 @@ def _env(name: str, inst: Institution, items: int | None, view: str,
          observe_at: bool = False) -> Any:
     # environments hold no episode data, so one object per configuration is shared, and with
     # it the functions jitted on it (``env.jit_step``, the planner's expander)
-    from normrl.envs.lattice import world_frame
+    from normrl.envs.lattice import world_frame  # JAX loads when an environment is built
     from normrl.functional.core import NormEnv
 
     entry = REGISTRY.get(name)
@@ -152,11 +156,6 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
 def from_path(path: str, **options: Any) -> tuple[Any, Any]:
     """``(env, params)`` from ``factory(**options)`` of ``module:factory``; the options the
     factory's signature does not name are left out (all of them go to a ``**kwargs``)."""
-    import importlib
-    import inspect
-
-    from normrl.errors import NormrlError
-
     module_name, _, attribute = path.partition(":")
     try:
         module = importlib.import_module(module_name)

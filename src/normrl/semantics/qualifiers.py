@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from normrl.errors import QualifierError
 from normrl.semantics import builtins
+from normrl.semantics.trial import try_on_numpy
 from normrl.semantics.qualifier import (  # noqa: F401 - re-exported
     KNOWN_CLASSES_FOR_TARGETS,
     MONITOR_ARGUMENTS,
@@ -42,8 +43,6 @@ def _ensure_builtins() -> None:
 def register_qualifier(qualifier: Qualifier, *, replace: bool = False) -> Qualifier:
     """Add a qualifier; refuses to shadow an existing name unless ``replace=True``, and one
     whose monitor cannot run on the NumPy backend (the error names the function)."""
-    from normrl.semantics.trial import try_on_numpy
-
     _ensure_builtins()
     key = qualifier.name.lower()
     if key in _REGISTRY and not replace:

@@ -8,6 +8,7 @@ and action layouts match; a mismatch is refused with a clear error.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -22,6 +23,8 @@ from normrl.train.checkpoint import (CheckpointError, check_against_run, load_ch
                                      read_header)
 from normrl.train.config import TrainConfig
 from normrl.train.networks import initial_memory, policy_step
+from normrl.train.ppo import init_vmapped
+from normrl.train.trainer import trainer_for
 
 
 @dataclass(frozen=True)
@@ -69,17 +72,12 @@ def _load_run_checkpoint(path: str | Path):
 
 
 def _runner_template(config: TrainConfig):
-    from normrl.train.ppo import init_vmapped
-    from normrl.train.trainer import trainer_for
-
     trainer = trainer_for(config)
     return jax.eval_shape(lambda k: init_vmapped(trainer, k),
                           jax.vmap(jax.random.PRNGKey)(jnp.arange(config.seeds)))
 
 
 def _best_seed(directory: Path, seeds: int) -> int:
-    import json
-
     try:  # a missing or damaged summary only loses the choice of the best trial
         final = json.loads((directory / "summary.json").read_text()).get("final_adherence")
     except (OSError, ValueError, AttributeError):
@@ -232,7 +230,7 @@ def planner_optimum(env, env_params, limit: int | None = None):
     """``optimum(initial_states)`` using the environment's exact planner, or None if it has none.
 
     ``limit``: plan only the first ``limit`` episodes (planning is a host-side search)."""
-    from importlib import import_module
+    from importlib import import_module  # the environment's own planner, named by its package
 
     base = env.unwrapped  # a wrapper's episodes are its inner env's
     world = getattr(base, "env", base)  # the norm wrapper plans over its world's planner

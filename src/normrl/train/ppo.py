@@ -27,7 +27,11 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import optax
+from jax.sharding import PartitionSpec
 
+from normrl.envs.base import batch_step_autoreset
+from normrl.envs.log import logged
+from normrl.functional.shield import norm_states, step_costs, step_keys
 from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.train import lagrangian, masking
 from normrl.train.advantages import gae  # noqa: F401 - ippo and ppo_recurrent import it from here
@@ -70,8 +74,6 @@ def _scalar_reward(reward: jax.Array) -> jax.Array:
 
 class PPO:
     def __init__(self, config: TrainConfig, env, env_params):
-        from normrl.envs.log import logged
-
         self.config = config
         self.env = logged(env)
         self.env_params = env_params
@@ -154,9 +156,6 @@ class PPO:
 
     def _env_step_costs(self, runner: Runner, stats: dict, key: jax.Array, action: jax.Array):
         """:meth:`_env_step` and the step's costs (float32[E, K] with --cost-limit, else ())."""
-        from normrl.envs.base import batch_step_autoreset
-        from normrl.functional.shield import norm_states, step_costs
-
         obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
             self.env, key, runner.env_state, action, self.env_params, self.config.reset_ratio)
         reward = _scalar_reward(reward).astype(jnp.float32)
@@ -185,8 +184,6 @@ class PPO:
         their step will use, and the count of steps where it had to allow all; () unshielded."""
         if self.shield is None:
             return (), stats
-        from normrl.functional.shield import step_keys
-
         mask, fallback = jax.vmap(self.shield.mask, (0, 0, None))(
             step_keys(key, self.config.num_envs), runner.env_state, self.env_params)
         return mask, dict(stats, shield_fallbacks=stats["shield_fallbacks"] + fallback.sum())
@@ -373,8 +370,6 @@ def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int, mesh=No
 
     if mesh is None:
         return chunk(runners)
-    from jax.sharding import PartitionSpec
-
     # check_vma off: a scan carry that starts as a constant (zeros) and becomes per-trial
     # data would otherwise be refused as changing type; no value here crosses devices
     return jax.shard_map(chunk, mesh=mesh, in_specs=PartitionSpec("seed"),

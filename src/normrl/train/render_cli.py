@@ -12,7 +12,8 @@ import argparse
 import json
 
 from normrl._names import VIEWS
-from normrl.envs.registry import ENV_IDS
+from normrl.envs.registry import ENV_IDS, make
+from normrl.errors import NormrlError
 
 
 def add_render_parser(subparsers) -> argparse.ArgumentParser:
@@ -42,9 +43,8 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_render(args: argparse.Namespace) -> int:
+    # JAX loads only to play: the CLI builds this parser on every command
     from normrl.envs.recording import record_gif
-    from normrl.envs.registry import make
-    from normrl.errors import NormrlError
 
     policy = args.policy
     try:
@@ -65,6 +65,7 @@ def run_render(args: argparse.Namespace) -> int:
 def _checkpoint_policy(args: argparse.Namespace):
     """The checkpoint's environment (re-grounded or moved by --env/--institution/--goods) and
     its greedy policy; a mismatched observation or action layout is refused."""
+    # JAX loads only to play: the CLI builds this parser on every command
     from normrl.train.evaluate import check_layout, config_for, load_policy
     from normrl.train.render import greedy_policy
     from normrl.train.run import make_env

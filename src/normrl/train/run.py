@@ -68,6 +68,7 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
 
 def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
          stall_timeout: float, checkpoint_seconds: float) -> TrainResult:
+    # JAX loads here, so that importing this module leaves the host device count settable
     import jax
 
     from normrl.train.checkpoint import (check_against_run, load_checkpoint, read_header,

@@ -73,6 +73,7 @@ from normrl.envs.lattice import (
 from normrl.envs.lattice import default_grounding as lattice_default
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
+from normrl.envs.factory_yard import viewer
 
 DEFAULT_GROUNDING = {"roles": {"Buyer": [AGENT]},
                      "acts": {"GetGoods": ["lift"], "Pay": ["leave"], "Exit": ["open_gate"]},
@@ -207,5 +208,4 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
         return shortest_plan(env, params, state)
 
     def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
-        from normrl.envs.factory_yard.viewer import render
-        return render(self, state, extra)
+        return viewer.render(self, state, extra)

@@ -93,6 +93,7 @@ from normrl.grounding import Grounding
 from normrl.institution.model import Institution
 from normrl.rewards import norm_reward, reward_init
 from normrl.semantics.monitor import Monitor
+from normrl.envs.market import viewer
 
 ENV_ID = "Market-v0"
 # also the Courtesy institution's (Customer, Staff, Bump): a default is restricted to the names
@@ -219,8 +220,7 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
 
     def render(self, state: MarketState, extra: tuple[str, ...] = ()) -> np.ndarray:
         """uint8[H, W, 3] picture of an unbatched state (:mod:`.viewer`)."""
-        from normrl.envs.market.viewer import render
-        return render(self, state, extra)
+        return viewer.render(self, state, extra)
 
     # -- dynamics -------------------------------------------------------------------------
     def codes(self, item_cell: jax.Array, pos: jax.Array) -> jax.Array:

@@ -80,6 +80,7 @@ from normrl.envs.store.types import (
     StoreState,
 )
 from normrl.institution.model import Institution
+from normrl.envs.store import viewer
 
 __all__ = ["RAYS", "RAY_LENGTH", "DEFAULT_GROUNDING", "StoreEnv", "default_grounding",
            "store_domain"]
@@ -129,8 +130,7 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
 
     def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
         """uint8[H, W, 3] picture of an unbatched (wrapped) state (:mod:`.viewer`)."""
-        from normrl.envs.store.viewer import render
-        return render(self, state, extra)
+        return viewer.render(self, state, extra)
 
     # -- the world ------------------------------------------------------------------------
     def codes(self, item_cell: jax.Array) -> jax.Array:
