@@ -32,21 +32,21 @@ Parameters (all keyword, all optional):
 
 from __future__ import annotations
 
+import importlib
+import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from normrl.grounding import Grounding, load_grounding
-from normrl.institution import Institution, load_institution
+from normrl.envs.specs import resolve_grounding, resolve_institution  # noqa: F401 - re-exported
+from normrl.errors import NormrlError
+from normrl.grounding import Grounding
+from normrl.institution import Institution
 
 if TYPE_CHECKING:
     from normrl.envs.base import Environment
-
-# shipped inside the package (the repository's top-level institutions/ links here)
-_INSTITUTIONS = Path(__file__).resolve().parents[1] / "institutions"
-
 
 @dataclass(frozen=True)
 class EnvEntry:
@@ -62,6 +62,7 @@ class EnvEntry:
 
 def _store(num_items: int | None):
     def world(institution, items, view, observe_at):
+        # JAX loads when an environment is built: the CLI reads ENV_IDS without it
         from normrl.envs.store.env import StoreEnv
 
         if num_items is not None and items not in (None, num_items):
@@ -73,7 +74,7 @@ def _store(num_items: int | None):
 
 
 def _factory_yard(institution, items, view, observe_at):
-    from normrl.envs.factory_yard.env import FactoryYardEnv
+    from normrl.envs.factory_yard.env import FactoryYardEnv  # JAX loads when one is built
 
     if items is not None:
         raise ValueError("FactoryYard-v0 takes no 'items'")
@@ -81,7 +82,7 @@ def _factory_yard(institution, items, view, observe_at):
 
 
 def _market(*args, **kwargs):
-    from normrl.envs.market.env import make_market
+    from normrl.envs.market.env import make_market  # JAX loads when an environment is built
 
     return make_market(*args, **kwargs)
 
@@ -107,35 +108,12 @@ def register(env_id: str, entry: EnvEntry) -> None:
     MULTI_AGENT_ENV_IDS = tuple(k for k, e in REGISTRY.items() if e.multi_agent)
 
 
-def resolve_institution(institution: str | Path | Institution) -> Institution:
-    if isinstance(institution, Institution):
-        return institution
-    path = Path(institution)
-    if not path.suffix:
-        path = _INSTITUTIONS / f"{institution}.yaml"
-    if not path.exists():
-        raise FileNotFoundError(f"no institution file {path}; give a path or one of "
-                                "'store-basic', 'store'")
-    return load_institution(path)
-
-
-def _grounding(grounding: Grounding | dict | str | Path | None,
-               default: Grounding) -> Grounding:
-    if grounding is None:
-        return default
-    if isinstance(grounding, Grounding):
-        return grounding
-    if isinstance(grounding, dict):
-        return Grounding.from_dict(grounding)
-    return load_grounding(grounding)
-
-
 @lru_cache(maxsize=64)
 def _env(name: str, inst: Institution, items: int | None, view: str,
          observe_at: bool = False) -> Any:
     # environments hold no episode data, so one object per configuration is shared, and with
     # it the functions jitted on it (``env.jit_step``, the planner's expander)
-    from normrl.envs.lattice import world_frame
+    from normrl.envs.lattice import world_frame  # JAX loads when an environment is built
     from normrl.functional.core import NormEnv
 
     entry = REGISTRY.get(name)
@@ -165,7 +143,7 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
                           max_steps=max_steps, observe_at=observe_at, **world)
     default = entry.institution if entry is not None else "store-basic"
     env = _env(name, resolve_institution(institution or default), items, view, observe_at)
-    base = _grounding(grounding, env.default_grounding())
+    base = resolve_grounding(grounding, env.default_grounding())
     if goods is None:
         groundings = [base]
     else:
@@ -178,11 +156,6 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
 def from_path(path: str, **options: Any) -> tuple[Any, Any]:
     """``(env, params)`` from ``factory(**options)`` of ``module:factory``; the options the
     factory's signature does not name are left out (all of them go to a ``**kwargs``)."""
-    import importlib
-    import inspect
-
-    from normrl.errors import NormrlError
-
     module_name, _, attribute = path.partition(":")
     try:
         module = importlib.import_module(module_name)

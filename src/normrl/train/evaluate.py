@@ -8,6 +8,7 @@ and action layouts match; a mismatch is refused with a clear error.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -17,10 +18,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.semantics.reference import VIOLATED
 from normrl.train.checkpoint import (CheckpointError, check_against_run, load_checkpoint,
                                      read_header)
 from normrl.train.config import TrainConfig
 from normrl.train.networks import initial_memory, policy_step
+from normrl.train.ppo import init_vmapped
+from normrl.train.trainer import trainer_for
 
 
 @dataclass(frozen=True)
@@ -68,17 +72,12 @@ def _load_run_checkpoint(path: str | Path):
 
 
 def _runner_template(config: TrainConfig):
-    from normrl.train.ppo import init_vmapped
-    from normrl.train.run import trainer_for
-
     trainer = trainer_for(config)
     return jax.eval_shape(lambda k: init_vmapped(trainer, k),
                           jax.vmap(jax.random.PRNGKey)(jnp.arange(config.seeds)))
 
 
 def _best_seed(directory: Path, seeds: int) -> int:
-    import json
-
     try:  # a missing or damaged summary only loses the choice of the best trial
         final = json.loads((directory / "summary.json").read_text()).get("final_adherence")
     except (OSError, ValueError, AttributeError):
@@ -219,7 +218,7 @@ def evaluate(env, env_params, act, episodes: int = 100, seed: int = 0, greedy: b
         if both.any():
             ratio = float(np.mean(length[both] / optimal[both]))
     return Evaluation(episodes, float(adheres.mean()), float(length.mean()), mean_optimal, ratio,
-                      [float(x) for x in (ns == 2).mean(axis=0)],
+                      [float(x) for x in (ns == VIOLATED).mean(axis=0)],
                       [str(n) for n in env.institution.norms])
 
 
@@ -237,7 +236,7 @@ def planner_optimum(env, env_params, limit: int | None = None):
     """``optimum(initial_states)`` using the environment's exact planner, or None if it has none.
 
     ``limit``: plan only the first ``limit`` episodes (planning is a host-side search)."""
-    from importlib import import_module
+    from importlib import import_module  # the environment's own planner, named by its package
 
     base = env.unwrapped  # a wrapper's episodes are its inner env's
     world = getattr(base, "env", base)  # the norm wrapper plans over its world's planner

@@ -27,8 +27,14 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import optax
+from jax.sharding import PartitionSpec
 
+from normrl.envs.base import batch_step_autoreset
+from normrl.envs.log import logged
+from normrl.functional.shield import norm_states, step_costs, step_keys
+from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.train import lagrangian, masking
+from normrl.train.advantages import gae  # noqa: F401 - ippo and ppo_recurrent import it from here
 from normrl.train.config import TrainConfig
 from normrl.train.networks import actor_critic, apply_mlp, init_actor_critic, init_mlp
 from normrl.train.shuffle import shuffled_indices
@@ -68,8 +74,6 @@ def _scalar_reward(reward: jax.Array) -> jax.Array:
 
 class PPO:
     def __init__(self, config: TrainConfig, env, env_params):
-        from normrl.envs.log import logged
-
         self.config = config
         self.env = logged(env)
         self.env_params = env_params
@@ -152,9 +156,6 @@ class PPO:
 
     def _env_step_costs(self, runner: Runner, stats: dict, key: jax.Array, action: jax.Array):
         """:meth:`_env_step` and the step's costs (float32[E, K] with --cost-limit, else ())."""
-        from normrl.envs.base import batch_step_autoreset
-        from normrl.functional.shield import VIOLATED, norm_states, step_costs
-
         obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
             self.env, key, runner.env_state, action, self.env_params, self.config.reset_ratio)
         reward = _scalar_reward(reward).astype(jnp.float32)
@@ -183,8 +184,6 @@ class PPO:
         their step will use, and the count of steps where it had to allow all; () unshielded."""
         if self.shield is None:
             return (), stats
-        from normrl.functional.shield import step_keys
-
         mask, fallback = jax.vmap(self.shield.mask, (0, 0, None))(
             step_keys(key, self.config.num_envs), runner.env_state, self.env_params)
         return mask, dict(stats, shield_fallbacks=stats["shield_fallbacks"] + fallback.sum())
@@ -347,23 +346,9 @@ def add_ended_episodes(stats: dict, info: dict) -> dict:
         stats["adherence"] = stats["adherence"] + (info["adheres"] * ended).sum()
     if "ns" in info:
         ns = info["ns"]
-        stats["fulfilled"] = stats["fulfilled"] + ((ns == 1) * ended[:, None]).sum(0)
-        stats["violated"] = stats["violated"] + ((ns == 2) * ended[:, None]).sum(0)
+        stats["fulfilled"] = stats["fulfilled"] + ((ns == FULFILLED) * ended[:, None]).sum(0)
+        stats["violated"] = stats["violated"] + ((ns == VIOLATED) * ended[:, None]).sum(0)
     return stats
-
-
-def gae(batch: Transition, last_value: jax.Array, gamma: float, lam: float):
-    """Generalised advantage estimates and value targets, by a reverse scan over time."""
-    def backward(carry, transition):
-        advantage, next_value = carry
-        not_done = 1.0 - transition.done.astype(jnp.float32)
-        delta = transition.reward + gamma * next_value * not_done - transition.value
-        advantage = delta + gamma * lam * not_done * advantage
-        return (advantage, transition.value), advantage
-
-    _, advantages = jax.lax.scan(backward, (jnp.zeros_like(last_value), last_value), batch,
-                                 reverse=True)
-    return advantages, advantages + batch.value
 
 
 def over_seeds(fn, *args):
@@ -385,8 +370,6 @@ def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int, mesh=No
 
     if mesh is None:
         return chunk(runners)
-    from jax.sharding import PartitionSpec
-
     # check_vma off: a scan carry that starts as a constant (zeros) and becomes per-trial
     # data would otherwise be refused as changing type; no value here crosses devices
     return jax.shard_map(chunk, mesh=mesh, in_specs=PartitionSpec("seed"),
@@ -396,16 +379,3 @@ def train_chunk_vmapped(trainer: PPO, runners: Runner, num_updates: int, mesh=No
 @partial(jax.jit, static_argnums=0)
 def init_vmapped(trainer: PPO, keys: jax.Array) -> Runner:
     return over_seeds(trainer.init, keys)
-
-
-def train(env, env_params, config: TrainConfig | None = None, seeds: int = 1):
-    """Train PPO on any functional environment (for instance one :func:`normrl.wrap` made),
-    every seed at once: ``(runners, metrics)``, each with a leading seed axis and the metrics
-    with an update axis after it. The config's ``env``, ``institution``, ``view`` and such
-    are not read: the environment is the one given."""
-    from normrl.train.ppo_recurrent import RecurrentPPO
-
-    config = (config or TrainConfig()).validate()
-    trainer = (RecurrentPPO if config.recurrent else PPO)(config, env, env_params)
-    runners = init_vmapped(trainer, jax.random.split(jax.random.key(config.seed), seeds))
-    return train_chunk_vmapped(trainer, runners, config.num_updates)

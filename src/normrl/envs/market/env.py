@@ -86,12 +86,14 @@ from normrl.envs.market.types import (
     MarketState,
 )
 from normrl.envs.lattice import DIRECTIONS, RAY_LENGTH, RAYS, default_grounding
+from normrl.envs.specs import resolve_grounding, resolve_institution
 from normrl.envs.store.generator import FREE, ray_table
 from normrl.envs.store.types import ITEMS_13
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
 from normrl.rewards import norm_reward, reward_init
 from normrl.semantics.monitor import Monitor
+from normrl.envs.market import viewer
 
 ENV_ID = "Market-v0"
 # also the Courtesy institution's (Customer, Staff, Bump): a default is restricted to the names
@@ -218,8 +220,7 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
 
     def render(self, state: MarketState, extra: tuple[str, ...] = ()) -> np.ndarray:
         """uint8[H, W, 3] picture of an unbatched state (:mod:`.viewer`)."""
-        from normrl.envs.market.viewer import render
-        return render(self, state, extra)
+        return viewer.render(self, state, extra)
 
     # -- dynamics -------------------------------------------------------------------------
     def codes(self, item_cell: jax.Array, pos: jax.Array) -> jax.Array:
@@ -410,16 +411,14 @@ def make_market(name: str = ENV_ID, *, institution: InstitutionSpec = "market",
     one, each a name, path or :class:`Institution`, or an ``(institution, grounding)`` pair
     (default grounding: the market's, restricted to its names), e.g. ``("courtesy",)``.
     """
-    from normrl.envs.registry import _grounding, resolve_institution
-
     if name.removeprefix("normrl/") != ENV_ID:
         raise ValueError(f"make_market builds {ENV_ID}, not '{name}'")
     pairs = [e if isinstance(e, tuple) else (e, None) for e in extra_institutions]
     extras = tuple(resolve_institution(i) for i, _ in pairs)
     env = _market_env(resolve_institution(institution), items or 13, view, extras, observe_at)
-    base = _grounding(grounding, env.default_grounding())
+    base = resolve_grounding(grounding, env.default_grounding())
     names = [] if goods is None else [goods] if isinstance(goods, str) else list(goods)
     groundings = [base.replace(arts={"Goods": g}) for g in names] or [base]
-    extra_groundings = [None if g is None else _grounding(g, base) for _, g in pairs]
+    extra_groundings = [None if g is None else resolve_grounding(g, base) for _, g in pairs]
     return env, env.make_params(groundings, reward_family=reward, max_steps=max_steps,
                                 extra_groundings=extra_groundings, **world)
