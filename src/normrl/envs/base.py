@@ -169,6 +169,38 @@ class Environment(Generic[State, Params]):
         return obs, state, reward, terminated, truncated, info
 
 
+class Wrapper(Environment):
+    """An environment around ``self.env`` whose state keeps the inner one as ``state.inner``;
+    what a wrapper does not change (its params, sizes, actions, the world below) is the inner
+    environment's."""
+
+    def __init__(self, env: Environment):
+        self.env = env
+        self.name = env.name
+
+    def default_params(self):
+        return self.env.default_params()
+
+    @property
+    def observation_size(self) -> int:
+        return self.env.observation_size
+
+    @property
+    def num_actions(self) -> int:
+        return self.env.num_actions
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return self.env.action_names
+
+    @property
+    def unwrapped(self) -> Environment:
+        return self.env.unwrapped
+
+    def unwrapped_state(self, state):
+        return self.env.unwrapped_state(state.inner)
+
+
 def batch_step_autoreset(env: Environment, key: jax.Array, states, actions: jax.Array,
                          params, reset_ratio: int = 1):
     """``vmap(step)`` over a batch (leading axis n, shared params), then fresh episodes for

@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from normrl.envs.base import Environment
+from normrl.envs.base import Environment, Wrapper
 
 
 class LogState(NamedTuple):
@@ -26,19 +26,12 @@ class LogState(NamedTuple):
     episode_length: jax.Array  # int32
 
 
-class LogWrapper(Environment):
+class LogWrapper(Wrapper):
     """``env`` with its episodes' return and length in ``info`` (module docstring)."""
-
-    def __init__(self, env: Environment):
-        self.env = env
-        self.name = env.name
 
     def _reward_shape(self) -> tuple[int, ...]:
         agents = int(getattr(self.env, "num_agents", 1))
         return (agents,) if agents > 1 else ()
-
-    def default_params(self):
-        return self.env.default_params()
 
     def reset(self, key, params):
         obs, inner = self.env.reset(key, params)
@@ -54,25 +47,6 @@ class LogWrapper(Environment):
                     episode_length=episode_length)
         return (obs, LogState(inner, episode_return, episode_length), reward, terminated,
                 truncated, info)
-
-    @property
-    def observation_size(self) -> int:
-        return self.env.observation_size
-
-    @property
-    def num_actions(self) -> int:
-        return self.env.num_actions
-
-    @property
-    def action_names(self) -> tuple[str, ...]:
-        return self.env.action_names
-
-    @property
-    def unwrapped(self) -> Environment:
-        return self.env.unwrapped
-
-    def unwrapped_state(self, state: LogState):
-        return self.env.unwrapped_state(state.inner)
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name == "env":

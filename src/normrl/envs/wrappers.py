@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from normrl.envs.base import Environment
+from normrl.envs.base import Environment, Wrapper
 
 
 class StackedState(NamedTuple):
@@ -21,22 +21,20 @@ class StackedState(NamedTuple):
     frames: jax.Array  # float32[stack, ..., D]: the last observations, oldest first
 
 
-class FrameStackObservation(Environment):
+class FrameStackObservation(Wrapper):
     """Observations ``[..., stack * D]``: the last ``stack`` frames of the wrapped environment,
     oldest first, concatenated per agent. A new episode starts with its first frame repeated."""
 
     def __init__(self, env: Environment, stack: int):
         if stack < 1:
             raise ValueError(f"stack must be at least 1, got {stack}")
-        self.env, self.stack = env, stack
+        super().__init__(env)
+        self.stack = stack
         self.name = f"{env.name}, {stack} frames"
 
     def _flat(self, frames: jax.Array) -> jax.Array:
         per_agent = jnp.moveaxis(frames, 0, -2)  # [..., stack, D]
         return per_agent.reshape(per_agent.shape[:-2] + (-1,))
-
-    def default_params(self):
-        return self.env.default_params()
 
     def reset(self, key, params):
         obs, inner = self.env.reset(key, params)
@@ -52,21 +50,6 @@ class FrameStackObservation(Environment):
     @property
     def observation_size(self) -> int:
         return self.stack * self.env.observation_size
-
-    @property
-    def num_actions(self) -> int:
-        return self.env.num_actions
-
-    @property
-    def action_names(self) -> tuple[str, ...]:
-        return self.env.action_names
-
-    @property
-    def unwrapped(self) -> Environment:
-        return self.env.unwrapped
-
-    def unwrapped_state(self, state: StackedState):
-        return self.env.unwrapped_state(state.inner)
 
     def plan(self, params, state: StackedState):
         return self.unwrapped.plan(params, self.unwrapped_state(state))
