@@ -152,11 +152,11 @@ def counting_env_steps(monkeypatch):
     real, counted = ppo.train_chunk_vmapped, []
 
     def recording(trainer, runners, updates, mesh=None):
-        before = np.asarray(jax.device_get(runners.episode_length)).sum()
+        before = np.asarray(jax.device_get(runners.env_state.episode_length)).sum()
         runners, metrics = real(trainer, runners, updates, mesh)
         metrics = jax.device_get(metrics)
         ended = (np.asarray(metrics["episodes"]) * np.asarray(metrics["episode_length"])).sum()
-        after = np.asarray(jax.device_get(runners.episode_length)).sum()
+        after = np.asarray(jax.device_get(runners.env_state.episode_length)).sum()
         counted.append(int(round(float(ended + after - before))))
         return runners, metrics
 
