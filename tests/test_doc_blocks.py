@@ -149,7 +149,14 @@ PAGES = [page for page in pages() if any(b.runs for b in blocks(page))]
 
 
 @pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(ROOT)) for p in PAGES])
-def test_the_pages_blocks_run(page, scratch):
+def test_the_pages_blocks_run(page, scratch, monkeypatch):
+    from normrl.semantics import builtins, qualifiers
+
+    # a page starts from a fresh session's qualifiers: it registers its own, as a user would
+    qualifiers.registered_qualifiers()
+    builtin = {q.name.lower() for q in builtins.BUILTINS}
+    for name in [name for name in qualifiers._REGISTRY if name not in builtin]:
+        monkeypatch.delitem(qualifiers._REGISTRY, name)
     namespace: dict = {"__name__": "__doc_block__"}
     for block in blocks(page):
         if not block.runs:
