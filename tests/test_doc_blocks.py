@@ -196,12 +196,13 @@ def test_the_collector_sees_marked_and_unmarked_blocks(tmp_path):
 
 
 def test_sb3_is_installed_from_a_clone_with_the_cpu_torch_step_first(root):
-    """Where docs/adapters.md introduces Stable-Baselines3, the install lines are those of a
-    clone, quoted, after the CPU build of torch, as CI installs them (.ci/run)."""
-    text = (root / "docs" / "adapters.md").read_text()
+    """Where docs/adapters-sb3-rllib.md introduces Stable-Baselines3, the install lines are
+    those of a clone, quoted, after the CPU build of torch, as CI installs them (.ci/run)."""
+    page = root / "docs" / "adapters-sb3-rllib.md"
+    text = page.read_text()
     section = text[text.index("## Stable-Baselines3"):]
     section = section[:section.index("\n## ", 1)]
-    install = next(b for b in blocks(root / "docs" / "adapters.md")
+    install = next(b for b in blocks(page)
                    if b.lang == "bash" and b.body in section)
     lines = [line.split("#")[0].strip() for line in install.body.splitlines()]
     assert lines[0].startswith('pip install "torch') and lines[1] == 'pip install -e ".[gym,sb3]"'

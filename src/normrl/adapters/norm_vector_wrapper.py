@@ -32,7 +32,7 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
     """:class:`NormWrapper` for a ``gymnasium.vector.VectorEnv``: one monitor state per
     sub-environment. On the NumPy backend (the default) the (state, frame) pairs not seen
     before are stepped together by one batched NumPy call and the others are looked up; on
-    ``backend="jax"`` every step is one jitted, vmapped call (see docs/adapters.md for where
+    ``backend="jax"`` every step is one jitted, vmapped call (see docs/benchmarks.md for where
     each is faster).
 
     ``labeling(obs, actions, infos, env)`` gets the batch and returns one atoms mapping per
