@@ -128,7 +128,7 @@ def _stages(trajectory: str) -> dict[str, float]:
 
     start = time.perf_counter()  # start-up and imports, in a fresh interpreter
     subprocess.run([sys.executable, "-c", "import normrl.cli, normrl.verification, "
-                    "normrl.semantics.monitor, jax"], check=True)
+                    "normrl.monitor, jax"], check=True)
     stages = {"start-up + imports": time.perf_counter() - start}
     setting = _common.store_setting()
     setting.masks  # noqa: B018

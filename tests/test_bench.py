@@ -127,7 +127,7 @@ def test_the_monitor_reference_check_is_computed(monkeypatch):
     """A monitor whose step forgets its new state disagrees with the reference on the benched
     frames, and the cost section says so (the walk alone goes through ``Monitor.run``)."""
     from normrl.bench.cost import cost_vs_length
-    from normrl.semantics.monitor import Monitor
+    from normrl.monitor import Monitor
 
     real_step, lines = Monitor.step, []
 

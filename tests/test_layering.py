@@ -1,5 +1,6 @@
 """The import graph of ``src/normrl``, function-level imports included: no two modules import
-each other (directly or round a loop), and the environments import nothing from training."""
+each other (directly or round a loop), no two top-level subpackages do, and the environments
+import nothing from training."""
 
 from __future__ import annotations
 
@@ -72,6 +73,27 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_no_import_cycle_between_modules():
     assert cycles(import_graph()) == []
+
+
+def subpackages(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The graph collapsed to ``normrl.<top-level subpackage or module>``."""
+    def top(module: str) -> str:
+        return ".".join(module.split(".")[:2])
+    collapsed: dict[str, set[str]] = {}
+    for module, deps in graph.items():
+        collapsed.setdefault(top(module), set()).update(top(d) for d in deps)
+    return {name: deps - {name} for name, deps in collapsed.items()}
+
+
+def test_no_import_cycle_between_subpackages():
+    assert cycles(subpackages(import_graph())) == []
+
+
+def test_the_collapsed_graph_sees_a_cycle_between_packages():
+    graph = {"normrl.a.x": {"normrl.b.y"}, "normrl.b.y": set(), "normrl.b.z": {"normrl.a.w"},
+             "normrl.a.w": set()}
+    assert cycles(graph) == []
+    assert cycles(subpackages(graph)) == [["normrl.a", "normrl.b"]]
 
 
 def test_the_cycle_finder_finds_one():

@@ -25,8 +25,8 @@ from normrl.semantics.qualifiers import Qualifier, register_qualifier, registere
 from normrl.setting import Setting, load_setting
 
 _LAZY = {
-    "Monitor": ("normrl.semantics.monitor", "Monitor"),
-    "MonitorState": ("normrl.semantics.monitor", "MonitorState"),
+    "Monitor": ("normrl.monitor", "Monitor"),
+    "MonitorState": ("normrl.monitor", "MonitorState"),
     "read_trajectory": ("normrl.semantics.timeline", "read_trajectory"),
     "Timeline": ("normrl.semantics.timeline", "Timeline"),
     "verify": ("normrl.verification", "verify"),

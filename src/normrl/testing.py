@@ -120,7 +120,7 @@ def grounded_norms(case: Case) -> list[tuple[str, list[GroundedTriple]]]:
 def monitor_states(case: Case, max_steps: int = 50,
                    backend: str = "jax") -> tuple[np.ndarray, np.ndarray]:
     """The monitor's ns and final after every prefix on ``backend``: int8[T, N], bool[T, N]."""
-    from normrl.semantics.monitor import Monitor
+    from normrl.monitor import Monitor
 
     if backend == "numpy":  # nothing to compile, so no padding
         max_steps = 0

@@ -45,7 +45,7 @@ def verify(setting: Setting, timeline: Timeline, finalise: bool = False,
     until the monitor's state stops changing) or ``"jax"`` (one ``lax.scan``, compiled once
     per power-of-two length bucket; JAX is imported only then).
     """
-    from normrl.semantics.monitor import Monitor
+    from normrl.monitor import Monitor
 
     monitor = Monitor(setting.institution, backend=backend)
     masks = setting.masks

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from normrl import Domain, Grounding, parse_institution
-from normrl.semantics.monitor import Monitor
+from normrl.monitor import Monitor
 from normrl.semantics.reference import STATE_LETTERS, GroundedTriple, evaluate_prefixes
 from normrl.semantics.timeline import frame_from_atoms
 

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from normrl.rewards import FAMILIES, RewardParams, norm_reward, reward_init
 from normrl.semantics.automaton import stack_trees
-from normrl.semantics.monitor import Monitor, MonitorState
+from normrl.monitor import Monitor, MonitorState
 from normrl.semantics.qualifiers import registered_qualifiers
 from normrl.semantics.xp import numpy_namespace
 from normrl.testing import random_case

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from normrl import load_setting
-from normrl.semantics.monitor import Monitor
+from normrl.monitor import Monitor
 
 ROOT = Path(__file__).resolve().parents[2]
 FILES = ("institutions/store.yaml", "institutions/store-3.domain.yaml",
@@ -93,7 +93,7 @@ def test_run_shares_compiled_code_across_groundings(setting):
 
 
 def monitor_cache_size() -> int:
-    from normrl.semantics import monitor as monitor_module
+    from normrl import monitor as monitor_module
 
     return monitor_module._jax_runners()[0]._cache_size()
 
@@ -101,7 +101,7 @@ def monitor_cache_size() -> int:
 def test_jax_verify_compiles_once_per_length_bucket(setting):
     """Trajectories of different lengths and distinct frames in one power-of-two bucket share
     one compilation."""
-    from normrl.semantics import monitor as monitor_module
+    from normrl import monitor as monitor_module
     from normrl.semantics.timeline import Timeline
 
     monitor = Monitor(setting.institution)

@@ -11,7 +11,7 @@ import pytest
 import normrl
 from normrl.functional import NormEnv
 from normrl.grounding import Grounding
-from normrl.semantics.monitor import Monitor
+from normrl.monitor import Monitor
 from tests.wrap.corridor import (DOMAIN, GROUNDING, INSTITUTION, LEFT, LENGTH, PAY, RIGHT, TAKE,
                                  Corridor, Params, dict_labels, labels)
 

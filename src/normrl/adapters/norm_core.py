@@ -160,7 +160,7 @@ class NormCore:
                  terminate_on_adherence: bool | None, terminate_on_violation: bool | None,
                  reward_params: Any = None, backend: str = "numpy"):
         from normrl.rewards import FAMILIES, RewardParams, reward_init
-        from normrl.semantics.monitor import Monitor
+        from normrl.monitor import Monitor
 
         if reward != NO_REWARD and reward not in FAMILIES:
             raise ValueError(f"unknown reward family '{reward}'; expected one of "
@@ -209,7 +209,7 @@ class NormCore:
         """One step of monitor and norm reward on the core's backend, written once: with a
         leading batch axis on ``state`` and ``frame`` it steps a batch (NumPy)."""
         from normrl.rewards import norm_reward
-        from normrl.semantics.monitor import MonitorState, step_state
+        from normrl.monitor import MonitorState, step_state
 
         summaries, ns, final, carry = state
         after, ns_after, final_after = step_state(

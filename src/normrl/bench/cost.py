@@ -48,7 +48,7 @@ def cost_vs_length(envs: int = 4096, lengths: Sequence[int] = (10, 50, 200, 1000
     import jax
     import jax.numpy as jnp
 
-    from normrl.semantics.monitor import Monitor
+    from normrl.monitor import Monitor
     from normrl.semantics.reference import Prefix, evaluate_prefixes, norm_state
 
     lengths = sorted(lengths)

@@ -26,7 +26,7 @@ def throughput(envs: int = 4096, steps: int = 2000, repeats: int = 7,
     checked equal, and two environments equal to the reference on their first 64 steps."""
     import jax
 
-    from normrl.semantics.monitor import Monitor
+    from normrl.monitor import Monitor
     from normrl.semantics.reference import evaluate_prefixes
 
     setting = common.store_setting()
@@ -124,7 +124,7 @@ def versus_reelay(steps: int = 200_000, envs: int = 4096, batch_steps: int = 200
 
     from normrl.grounding import Grounding
     from normrl.institution import parse_institution
-    from normrl.semantics.monitor import Monitor
+    from normrl.monitor import Monitor
     from normrl.semantics.reference import VIOLATED
     from normrl.setting import Setting
 

@@ -8,7 +8,7 @@ The inner environment follows the gymnax protocol::
 
 and the labeling function ``labeling(state, action, next_state, info) -> Frame`` says, in JAX,
 which state variables hold after the step. The wrapped environment has normrl's protocol
-(:mod:`normrl.envs.base`, the 6-tuple step; :meth:`NormEnv.gymnax_step` gives the 5-tuple):
+(:mod:`normrl.functional.base`, the 6-tuple step; :meth:`NormEnv.gymnax_step` gives the 5-tuple):
 each step runs the inner step, the labeling, the monitor, the norm reward
 (:mod:`normrl.rewards`) and the endings, and adds ``ns``, ``cost``, ``cost_vector`` (int32[N],
 1 where the norm is in v; it sums to ``cost``), ``adheres`` and ``final`` to the inner ``info``.
@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from normrl.envs.base import (
+from normrl.functional.base import (
     Environment,
     ProtocolError,
     grounding_candidates,
@@ -45,7 +45,7 @@ from normrl.envs.base import (
 )
 from normrl.grounding import Grounding, GroundingMasks
 from normrl.rewards import RewardCarry, RewardParams, norm_reward, reward_init
-from normrl.semantics.monitor import Monitor, MonitorState
+from normrl.monitor import Monitor, MonitorState
 from normrl.setting import resolve_setting
 from normrl.functional.frame import FrameSpec, LabelingError, as_frame
 from normrl.functional.shield import VIOLATED

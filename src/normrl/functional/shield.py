@@ -29,7 +29,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from normrl.envs.base import Environment
+from normrl.functional.base import Environment
 from normrl.errors import NormrlError
 
 VIOLATED = 2  # the monitor's v
@@ -58,7 +58,7 @@ def step_costs(before: jax.Array, after: jax.Array) -> jax.Array:
 
 
 def step_keys(key: jax.Array, n: int) -> jax.Array:
-    """The per-environment step keys :func:`normrl.envs.base.batch_step_autoreset` derives
+    """The per-environment step keys :func:`normrl.functional.base.batch_step_autoreset` derives
     from ``key`` (the shield simulates with the keys the step will use)."""
     return jax.random.split(jax.random.split(key)[0], n)
 

@@ -1,5 +1,6 @@
-"""Norm semantics: the qualifier registry, the literal reference evaluator (the
-specification) and the incremental JAX monitor (an optimisation of it), side by side."""
+"""Norm semantics: the qualifier registry and the literal reference evaluator (the
+specification). The incremental monitor, an optimisation of it tested equal to it, is
+:mod:`normrl.monitor`, one layer up: it runs an institution under a grounding."""
 
 from normrl.semantics.qualifiers import (
     Qualifier,

@@ -3,7 +3,7 @@
 This module is the specification of norm states (docs/semantics.md §4). It favours
 clarity over speed: quantifiers are Python ``all``/``any`` over the grounded sets
 and over time, exactly as the definitions read. The incremental monitor
-(:mod:`.monitor`) must agree with it after every prefix; the property tests check that.
+(:mod:`normrl.monitor`) must agree with it after every prefix; the property tests check that.
 """
 
 from __future__ import annotations

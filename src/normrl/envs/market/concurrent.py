@@ -30,7 +30,7 @@ from normrl.envs.base import Info, norm_info
 from normrl.grounding import GroundingMasks
 from normrl.institution.model import Institution
 from normrl.rewards import RewardParams, default_table
-from normrl.semantics.monitor import Monitor
+from normrl.monitor import Monitor
 
 
 def check_names(institutions: Sequence[Institution]) -> None:

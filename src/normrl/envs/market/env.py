@@ -92,7 +92,7 @@ from normrl.envs.store.types import ITEMS_13
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
 from normrl.rewards import norm_reward, reward_init
-from normrl.semantics.monitor import Monitor
+from normrl.monitor import Monitor
 from normrl.envs.market import viewer
 
 ENV_ID = "Market-v0"

@@ -16,7 +16,7 @@ from normrl.envs.store.types import FIXED_OBJECTS as STORE_FIXED
 from normrl.envs.store.types import MOVEMENT
 from normrl.grounding import GroundingMasks
 from normrl.rewards import RewardCarry, RewardParams
-from normrl.semantics.monitor import MonitorState
+from normrl.monitor import MonitorState
 
 BUYER, SELLER = "robby", "kobby"
 AGENTS = (BUYER, SELLER)

@@ -1,6 +1,6 @@
 """The incremental monitor: norm states after every step in O(1) per step, on JAX or NumPy.
 
-It is an optimisation of :mod:`.reference` and must agree with it on every prefix.
+It is an optimisation of :mod:`normrl.semantics.reference` and must agree with it on every prefix.
 The institution fixes the program (which qualifier each norm applies, which triples);
 the grounding masks are data carried in the state. On the JAX backend ``init``/``step`` are
 jit-able and vmap-able over a batch of environments that each have their own grounding, and
