@@ -10,7 +10,7 @@ import pytest
 
 from normrl.adapters.action_masks import ActionMaskError
 from normrl.adapters.norm_wrapper import NormWrapper
-from tests.adapters.toy import Corridor, label, setting_parts
+from tests.corridor import GymCorridor, label, setting_parts
 
 
 def predict(obs, action, info, env):
@@ -40,7 +40,7 @@ class CountViolations(gymnasium.Wrapper):
 
 
 def wrapped(**kw):
-    return NormWrapper(Corridor(), *setting_parts(), labeling=label, **kw)
+    return NormWrapper(GymCorridor(), *setting_parts(), labeling=label, **kw)
 
 
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
@@ -52,10 +52,10 @@ def test_the_masks_are_the_monitors_verdict_on_each_step(backend):
     masked = 0
     for _ in range(40):
         mask = env.action_masks()
-        saved = env._ns, env._node, env._last, env._t, inner.pos, inner.t
+        saved = env._ns, env._node, env._last, env._t, inner.pos, inner.held, inner.t
 
         def restore():
-            env._ns, env._node, env._last, env._t, inner.pos, inner.t = saved
+            env._ns, env._node, env._last, env._t, inner.pos, inner.held, inner.t = saved
 
         for action in range(4):  # each action from the same state
             restore()
@@ -87,6 +87,6 @@ def test_maskable_ppo_commits_no_violation_with_the_masks_and_does_without():
 def test_action_masks_without_predict_says_what_is_missing():
     env = wrapped()
     env.reset(seed=0)
-    with pytest.raises(ActionMaskError, match="action_masks\\(\\) on Corridor needs "
+    with pytest.raises(ActionMaskError, match="action_masks\\(\\) on GymCorridor needs "
                                               "predict\\(obs, action, info, env\\)"):
         env.action_masks()

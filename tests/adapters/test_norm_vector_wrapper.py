@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from normrl.adapters.norm_vector_wrapper import NormVectorWrapper
 from normrl.adapters.norm_wrapper import LabelingError, NormWrapper
 
-from .toy import Corridor, label, setting_parts
+from tests.corridor import GymCorridor, label, setting_parts
 
 N_ENVS = 3
 
@@ -22,7 +22,7 @@ def batch_label(obs, actions, infos, env):
 
 
 def vector(mode: AutoresetMode, **kwargs) -> NormVectorWrapper:
-    envs = SyncVectorEnv([lambda: Corridor(max_steps=12) for _ in range(N_ENVS)],
+    envs = SyncVectorEnv([lambda: GymCorridor(max_steps=12) for _ in range(N_ENVS)],
                          autoreset_mode=mode)
     return NormVectorWrapper(envs, *setting_parts(), labeling=batch_label, **kwargs)
 
@@ -36,7 +36,7 @@ def vector(mode: AutoresetMode, **kwargs) -> NormVectorWrapper:
 def test_vector_wrapper_equals_single_wrappers(mode, kwargs, backend, single_backend):
     """Across backends too: the batched NumPy step against jitted single steps, and back."""
     vec = vector(mode, backend=backend, **kwargs)
-    singles = [NormWrapper(Corridor(max_steps=12), *setting_parts(), labeling=label,
+    singles = [NormWrapper(GymCorridor(max_steps=12), *setting_parts(), labeling=label,
                            backend=single_backend, **kwargs) for _ in range(N_ENVS)]
     obs, info = vec.reset(seed=5)
     for i, env in enumerate(singles):
@@ -76,8 +76,8 @@ def test_vector_wrapper_refusals():
         vector(AutoresetMode.NEXT_STEP, reward="adherence")
     with pytest.raises(ValueError, match="SAME_STEP"):
         vector(AutoresetMode.SAME_STEP, reward="none")
-    vec = NormVectorWrapper(SyncVectorEnv([Corridor] * 2), *setting_parts(), reward="none",
-                            labeling=lambda obs, actions, infos, env: [{"active": [["robby", "x"]]}] * 2)
+    vec = NormVectorWrapper(SyncVectorEnv([GymCorridor] * 2), *setting_parts(), reward="none",
+                            labeling=lambda obs, actions, infos, env: [{"active": [["walker", "x"]]}] * 2)
     vec.reset(seed=0)
     with pytest.raises(LabelingError, match=r"unknown behavior \"x\""):
         vec.step(np.zeros(2, int))
@@ -93,7 +93,7 @@ def test_recorded_episodes_verify_to_the_wrappers_states(mode, tmp_path, capsys)
     from .test_norm_wrapper import setting_files
 
     files = setting_files(tmp_path)
-    envs = SyncVectorEnv([lambda: Corridor(max_steps=12) for _ in range(N_ENVS)],
+    envs = SyncVectorEnv([lambda: GymCorridor(max_steps=12) for _ in range(N_ENVS)],
                          autoreset_mode=mode)
     vec = NormVectorWrapper(envs, *files, labeling=batch_label, reward="none",
                             record=tmp_path / "env{env}-ep{episode}.jsonl")
@@ -129,7 +129,7 @@ def test_recorded_episodes_verify_to_the_wrappers_states(mode, tmp_path, capsys)
 
 
 def test_recording_needs_one_file_per_sub_environment(tmp_path):
-    envs = SyncVectorEnv([Corridor] * 2)
+    envs = SyncVectorEnv([GymCorridor] * 2)
     with pytest.raises(ValueError, match=r"\{env\}"):
         NormVectorWrapper(envs, *setting_parts(), labeling=batch_label, reward="none",
                           record=tmp_path / "ep{episode}.jsonl")
@@ -137,20 +137,15 @@ def test_recording_needs_one_file_per_sub_environment(tmp_path):
 
 def batch_label_arrays(obs, actions, infos, env):
     """batch_label as one bool array per class for the whole batch (no atom lookup)."""
-    from .toy import ACTIONS, PLACES
+    from tests.corridor import ACTIONS, PAY, SHELF, TAKE, TILL
 
-    batch = len(obs)
-    active = np.zeros((batch, 1, len(ACTIONS)), bool)
-    active[np.arange(batch), 0, np.asarray(actions)] = True
-    at = np.zeros((batch, 1, 2), bool)
-    used = np.zeros((batch, 1, len(ACTIONS), 2), bool)
-    for i, pos in enumerate(np.argmax(obs, axis=1).tolist()):
-        place = PLACES.get(pos)
-        if place is not None:
-            o = ("battery", "register").index(place)
-            at[i, 0, o] = True
-            if (ACTIONS[actions[i]], place) in (("pick", "battery"), ("transfer", "register")):
-                used[i, 0, actions[i], o] = True
+    cell, actions = np.argmax(obs, axis=1), np.asarray(actions)
+    take, pay = (actions == TAKE) & (cell == SHELF), actions == PAY
+    active = np.zeros((len(obs), 1, len(ACTIONS)), bool)
+    active[:, 0, TAKE], active[:, 0, PAY] = take, pay
+    used = np.zeros((len(obs), 1, len(ACTIONS), 2), bool)  # objects: shelf, till
+    used[:, 0, TAKE, 0], used[:, 0, PAY, 1] = take, pay & (cell == TILL)
+    at = np.stack([cell == SHELF, cell == TILL], axis=1)[:, None, :]
     return {"active": active, "at": at, "used": used}
 
 
@@ -158,7 +153,7 @@ def batch_label_arrays(obs, actions, infos, env):
 def test_batched_bool_array_labels_equal_atom_labels(backend):
     kwargs = {"reward": "transitions", "terminate_on_adherence": False}
     by_atoms = vector(AutoresetMode.NEXT_STEP, backend=backend, **kwargs)
-    envs = SyncVectorEnv([lambda: Corridor(max_steps=12) for _ in range(N_ENVS)])
+    envs = SyncVectorEnv([lambda: GymCorridor(max_steps=12) for _ in range(N_ENVS)])
     by_arrays = NormVectorWrapper(envs, *setting_parts(), labeling=batch_label_arrays,
                                   backend=backend, **kwargs)
     by_atoms.reset(seed=3)
@@ -172,7 +167,7 @@ def test_batched_bool_array_labels_equal_atom_labels(backend):
         np.testing.assert_array_equal(a[1], b[1])
         seen |= set(a[4]["ns"].ravel().tolist())
     assert seen == {0, 1, 2}
-    bad = NormVectorWrapper(SyncVectorEnv([Corridor] * 2), *setting_parts(), reward="none",
+    bad = NormVectorWrapper(SyncVectorEnv([GymCorridor] * 2), *setting_parts(), reward="none",
                             labeling=lambda o, a, i, e: {"active": np.zeros((2, 4), bool)})
     bad.reset(seed=0)
     with pytest.raises(LabelingError, match=r"a batch of 2 frames of 'active' is \(2, 1, 4\)"):

@@ -14,19 +14,18 @@ from normrl.semantics.timeline import read_trajectory
 
 from gymnasium import spaces
 
-from .toy import ACTIONS, Corridor, label, setting_parts
+from tests.corridor import (ACTIONS, DOMAIN_TEXT, GROUNDING_TEXT, INSTITUTION_TEXT, PAY, RIGHT,
+                            SHELF, TAKE, TILL, GymCorridor, label, setting_parts)
 
 
 def wrapped(**kwargs) -> NormWrapper:
-    return NormWrapper(Corridor(), *setting_parts(), labeling=label, **kwargs)
+    return NormWrapper(GymCorridor(), *setting_parts(), labeling=label, **kwargs)
 
 
 def setting_files(tmp_path) -> list[str]:
-    from .toy import DOMAIN, GROUNDING, INSTITUTION
-
-    (tmp_path / "i.yaml").write_text(INSTITUTION)
-    (tmp_path / "d.yaml").write_text(DOMAIN)
-    (tmp_path / "g.yaml").write_text("grounding: " + json.dumps(GROUNDING))
+    (tmp_path / "i.yaml").write_text(INSTITUTION_TEXT)
+    (tmp_path / "d.yaml").write_text(DOMAIN_TEXT)
+    (tmp_path / "g.yaml").write_text(GROUNDING_TEXT)
     return [str(tmp_path / n) for n in ("i.yaml", "d.yaml", "g.yaml")]
 
 
@@ -34,7 +33,7 @@ def test_norm_states_equal_normrl_verify_on_the_recorded_trajectory(tmp_path, ca
     from normrl.cli import main
 
     files = setting_files(tmp_path)
-    env = NormWrapper(Corridor(), *files, labeling=label, reward="none",
+    env = NormWrapper(GymCorridor(), *files, labeling=label, reward="none",
                       record=tmp_path / "ep{episode}.jsonl")
     rng = np.random.default_rng(0)
     seen: dict[int, list[list[int]]] = {}
@@ -68,13 +67,13 @@ def test_info_reward_and_termination():
     env = wrapped(reward="stop_after_violation")
     _, info = env.reset(seed=0)
     assert info["ns_letters"] == ["n", "n", "n"] and info["cost"] == 0
-    env.unwrapped.pos = 1  # at the battery: pick, walk to the register, pay
-    _, reward, terminated, _, info = env.step(2)
+    env.unwrapped.pos = SHELF  # take, walk to the till, pay
+    _, reward, terminated, _, info = env.step(TAKE)
     assert info["ns_letters"][0] == "f" and not terminated
     assert reward == pytest.approx(1 / 3 - 1e-4)
-    env.step(1)
-    _, _, _, _, info = env.step(1)
-    _, reward, terminated, _, info = env.step(3)
+    for _ in range(SHELF, TILL):
+        _, _, _, _, info = env.step(RIGHT)
+    _, reward, terminated, _, info = env.step(PAY)
     assert info["adheres"] and terminated and info["cost"] == 0
     assert reward == pytest.approx(2 / 3 + 1.0 - 1e-4)
 
@@ -83,12 +82,12 @@ def test_restart_after_violation_ends_at_the_violation():
     env = wrapped(reward="restart_after_violation")
     env.reset(seed=0)
     env.unwrapped.pos = 0
-    _, _, terminated, _, info = env.step(3)  # pay with nothing picked: before is violated
+    _, _, terminated, _, info = env.step(PAY)  # pay with nothing taken: before is violated
     assert terminated and info["cost"] >= 1 and "v" in info["ns_letters"]
     env = wrapped(reward="restart_after_violation", terminate_on_violation=False)
     env.reset(seed=0)
     env.unwrapped.pos = 0
-    assert not env.step(3)[2]
+    assert not env.step(PAY)[2]
 
 
 @pytest.mark.filterwarnings("ignore:.*different from the unwrapped version")
@@ -121,7 +120,7 @@ def test_observe_norms_adds_a_norms_key_to_a_dict_observation():
         def observation(self, obs):
             return {"cell": obs, "t": 0}
 
-    env = NormWrapper(DictCorridor(Corridor()), *setting_parts(), labeling=label,
+    env = NormWrapper(DictCorridor(GymCorridor()), *setting_parts(), labeling=label,
                       observe_norms=True)
     assert set(env.observation_space.spaces) == {"cell", "t", "norms"}
     obs, info = env.reset(seed=1)
@@ -131,17 +130,17 @@ def test_observe_norms_adds_a_norms_key_to_a_dict_observation():
     assert env.observation_space.contains(obs)
 
 
-ACTIVE_EXAMPLE, AT_EXAMPLE = '{"active": [["robby", "left"]]}', '{"at": [["robby", "battery"]]}'
+ACTIVE_EXAMPLE, AT_EXAMPLE = '{"active": [["walker", "left"]]}', '{"at": [["walker", "shelf"]]}'
 
 
 @pytest.mark.parametrize("output, message, example", [
-    ({"active": [["robby", "pik"]]}, "unknown behavior \"pik\" in 'active' (did you mean 'pick'?)",
+    ({"active": [["walker", "tak"]]}, "unknown behavior \"tak\" in 'active' (did you mean 'take'?)",
      ACTIVE_EXAMPLE),
-    ({"activ": [["robby", "pick"]]}, "unknown class 'activ'", ACTIVE_EXAMPLE),
-    ({"active": [["robby"]]}, "an atom of 'active' is [agent, behavior]", ACTIVE_EXAMPLE),
-    ([["robby", "pick"]], "expected a dict mapping classes to atoms, got list", ACTIVE_EXAMPLE),
+    ({"activ": [["walker", "take"]]}, "unknown class 'activ'", ACTIVE_EXAMPLE),
+    ({"active": [["walker"]]}, "an atom of 'active' is [agent, behavior]", ACTIVE_EXAMPLE),
+    ([["walker", "take"]], "expected a dict mapping classes to atoms, got list", ACTIVE_EXAMPLE),
     ({"at": np.zeros((2, 2), bool)}, "class 'at' given as an array of shape (2, 2)", AT_EXAMPLE),
-    ({"active": [["robby", "pick"]], "at": [["robby"]]}, "an atom of 'at' is [agent, object]",
+    ({"active": [["walker", "take"]], "at": [["walker"]]}, "an atom of 'at' is [agent, object]",
      AT_EXAMPLE),
 ])
 @pytest.mark.parametrize("backend", ["numpy", "jax"])
@@ -149,14 +148,14 @@ def test_bad_labels_get_one_clear_error(output, message, example, backend):
     def bad_label(obs, action, info, env):
         return output
 
-    env = NormWrapper(Corridor(), *setting_parts(), labeling=bad_label, backend=backend)
+    env = NormWrapper(GymCorridor(), *setting_parts(), labeling=bad_label, backend=backend)
     env.reset(seed=0)
     with pytest.raises(LabelingError) as caught:
         env.step(0)
     text = str(caught.value)
     assert message in text
     assert "labeling function" in text and "bad_label" in text and "step 0 of episode 0" in text
-    assert "normrl verify" in text and "active, used, at" in text
+    assert "normrl verify" in text and "active, used, at, has" in text
     assert text.endswith(f"e.g. {example}")  # an example of the class that failed
 
 
@@ -165,24 +164,18 @@ def test_an_atom_of_one_name_says_name():
 
     inst, _, grounding = setting_parts()
     domain = parse_domain(DOMAIN_WITH_A_ONE_NAME_CLASS)
-    env = NormWrapper(Corridor(), inst, domain, grounding,
-                      labeling=lambda o, a, i, e: {"alone": [["robby", "battery"]]})
+    env = NormWrapper(GymCorridor(), inst, domain, grounding,
+                      labeling=lambda o, a, i, e: {"alone": [["walker", "shelf"]]})
     env.reset(seed=0)
     with pytest.raises(LabelingError) as caught:
         env.step(0)
     text = str(caught.value)
     assert "an atom of 'alone' is [agent] (1 name), got" in text
-    assert 'e.g. {"alone": [["robby"]]}' in text
+    assert 'e.g. {"alone": [["walker"]]}' in text
 
 
-DOMAIN_WITH_A_ONE_NAME_CLASS = """
-domain: corridor
-agents: [robby]
-behaviors: [left, right, pick, transfer]
-objects: [battery, register]
-can: {robby: [left, right, pick, transfer]}
-classes: {alone: [agent]}
-"""
+DOMAIN_WITH_A_ONE_NAME_CLASS = DOMAIN_TEXT.replace("classes: {has: [agent, object]}",
+                                                  "classes: {alone: [agent]}")
 
 
 def test_setting_from_files_and_arrays(tmp_path):
@@ -193,13 +186,13 @@ def test_setting_from_files_and_arrays(tmp_path):
         active[0, int(action)] = True
         return {"active": active}
 
-    env = NormWrapper(Corridor(), *map(str, paths), labeling=array_label, reward="none")
+    env = NormWrapper(GymCorridor(), *map(str, paths), labeling=array_label, reward="none")
     env.reset(seed=0)
-    assert env.step(3)[4]["ns_letters"][2] == "v"  # transfer with no pick: before violated
+    assert env.step(PAY)[4]["ns_letters"][2] == "v"  # pay with no take: before violated
     with pytest.raises(ValueError, match="unknown reward family 'adherance'"):
-        NormWrapper(Corridor(), *paths, labeling=label, reward="adherance")
+        NormWrapper(GymCorridor(), *paths, labeling=label, reward="adherance")
     with pytest.raises(ValueError, match="unknown agent 'bobby'"):
-        NormWrapper(Corridor(), *paths, labeling=label, agent="bobby")
+        NormWrapper(GymCorridor(), *paths, labeling=label, agent="bobby")
 
 
 def test_jax_wrappers_of_one_setting_share_one_compilation():

@@ -10,7 +10,7 @@ sb3 = pytest.importorskip("stable_baselines3")
 
 from normrl.adapters.norm_wrapper import NormWrapper
 
-from .toy import Corridor, label, setting_parts
+from tests.corridor import GymCorridor, label, setting_parts
 
 
 def ppo(env, steps: int):
@@ -28,7 +28,7 @@ def test_sb3_env_checker_and_ppo_through_norm_wrapper():
     from stable_baselines3.common.env_checker import check_env
 
     def make():
-        return NormWrapper(Corridor(), *setting_parts(), labeling=label,
+        return NormWrapper(GymCorridor(), *setting_parts(), labeling=label,
                            reward="restart_after_violation", observe_norms=True)
 
     check_env(make(), warn=False)

@@ -16,7 +16,7 @@ from normrl.functional import ShieldError
 from normrl.train.config import TrainConfig
 from normrl.train.ppo import PPO, init_vmapped, train_chunk_vmapped
 from tests.train.toy_env import Corridor as PlainCorridor
-from tests.wrap.corridor import DOMAIN, GROUNDING, INSTITUTION, Corridor, labels
+from tests.corridor import DOMAIN, GROUNDING, INSTITUTION, Corridor, labels
 
 CONFIG = TrainConfig(preset="none", num_envs=16, num_steps=32, minibatch_size=256, epochs=2,
                      hidden=(32,), lr=3e-3, entropy=0.01, precision="float32",

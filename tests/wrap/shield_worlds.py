@@ -4,7 +4,7 @@
   does; leaving before taking the goods violates ``before(GetGoods, Exit)``. Stepping onto the
   turnstile commits nothing, so a one-step shield allows it, and there every action violates:
   the violation only a longer look-ahead avoids.
-* ``TwoWalkers``: two walkers in the corridor of :mod:`tests.wrap.corridor`, one joint action
+* ``TwoWalkers``: two walkers in the corridor of :mod:`tests.corridor`, one joint action
   ``int[2]`` per step, under the same Shop institution (both are Buyers).
 """
 
@@ -20,8 +20,8 @@ from normrl.domain import parse_domain
 from normrl.functional import FrameSpec
 from normrl.grounding import parse_grounding
 from normrl.institution import parse_institution
-from tests.wrap.corridor import GROUNDING, INSTITUTION, LENGTH, PAY, RIGHT, TAKE, LEFT, Corridor
-from tests.wrap.corridor import State as CorridorState
+from tests.corridor import GROUNDING, INSTITUTION, LENGTH, PAY, RIGHT, TAKE, LEFT, Corridor
+from tests.corridor import State as CorridorState
 
 STAY = 3  # Turnstile's fourth action (LEFT, RIGHT, TAKE as the corridor's)
 GATE = LENGTH - 1

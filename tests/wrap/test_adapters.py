@@ -12,8 +12,8 @@ import numpy as np
 
 import normrl
 from normrl.functional.gymnax import from_gymnax, from_jumanji
-from tests.wrap.corridor import (DOMAIN, GROUNDING, INSTITUTION, LEFT, LENGTH, PAY, RIGHT, TAKE,
-                                 Corridor, labels)
+from tests.corridor import (DOMAIN, GROUNDING, INSTITUTION, LEFT, LENGTH, PAY, RIGHT, TAKE,
+                            Corridor, labels)
 
 KEY = jax.random.key(0)
 ADHERENT = [LEFT] * LENGTH + [TAKE] + [RIGHT] * LENGTH + [PAY]

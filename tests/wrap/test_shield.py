@@ -14,7 +14,7 @@ from normrl.envs.base import batch_step_autoreset
 from normrl.functional import Shield, Shielded, ShieldError
 from normrl.functional.shield import new_violations, step_keys
 from normrl.train.masking import masked_logits
-from tests.wrap.corridor import DOMAIN, GROUNDING, INSTITUTION, LENGTH, PAY, TAKE, Corridor, labels
+from tests.corridor import DOMAIN, GROUNDING, INSTITUTION, LENGTH, PAY, TAKE, Corridor, labels
 from tests.wrap.shield_worlds import GATE, RIGHT, STAY, turnstile, two_walkers
 
 KEY = jax.random.key(0)

@@ -13,7 +13,7 @@ from normrl.train import TrainConfig, train
 
 
 def test_ppo_learns_the_wrapped_corridor_from_python():
-    env, params = make("tests.wrap.corridor:make_corridor", reward="stop_after_violation",
+    env, params = make("tests.corridor:make_corridor", reward="stop_after_violation",
                        max_steps=30)  # a registry call with options the factory names
     config = dataclasses.replace(TrainConfig(), num_envs=32, num_steps=32, minibatch_size=256,
                                  total_steps=32 * 32 * 40, lr=3e-3, hidden=(32,))
@@ -27,4 +27,4 @@ def test_a_bad_module_path_is_one_error():
     with pytest.raises(NormrlError, match="cannot import module 'no_such_module'"):
         make("no_such_module:factory")
     with pytest.raises(NormrlError, match="has no function 'nothing'"):
-        make("tests.wrap.corridor:nothing")
+        make("tests.corridor:nothing")

@@ -12,8 +12,8 @@ import normrl
 from normrl.functional import NormEnv
 from normrl.grounding import Grounding
 from normrl.monitor import Monitor
-from tests.wrap.corridor import (DOMAIN, GROUNDING, INSTITUTION, LEFT, LENGTH, PAY, RIGHT, TAKE,
-                                 Corridor, Params, dict_labels, labels)
+from tests.corridor import (DOMAIN, GROUNDING, INSTITUTION, LEFT, LENGTH, PAY, RIGHT, TAKE,
+                            Corridor, Params, dict_labels, labels)
 
 KEY = jax.random.key(0)
 ADHERENT = [LEFT] * LENGTH + [TAKE] + [RIGHT] * LENGTH + [PAY]
@@ -182,7 +182,7 @@ def test_a_wrong_frame_fails_at_wrap_time_naming_function_class_and_shape(out, m
 
 
 def test_an_unknown_name_in_the_typed_frame():
-    from tests.wrap.corridor import SPEC
+    from tests.corridor import SPEC
 
     with pytest.raises(normrl.functional.LabelingError, match="unknown behavior 'paid'.*pay"):
         SPEC.empty().set("active", "walker", "paid")
