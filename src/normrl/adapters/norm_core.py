@@ -27,6 +27,8 @@ from normrl.setting import Setting, resolve_setting  # noqa: F401 - the adapters
 NO_REWARD = "none"
 BACKENDS = ("numpy", "jax")
 PathLike = str | os.PathLike
+WORD_BITS = 64
+"""A batch frame of up to this many atoms is keyed by one integer."""
 
 
 class LabelingError(TrajectoryError):
@@ -58,6 +60,10 @@ class AtomIndex:
             shape = domain.shape(cls)
             self._classes[cls] = (signature, shape, offset)
             offset += int(np.prod(shape, dtype=np.int64))
+        self._total = offset
+        self._sizes = {cls: int(np.prod(shape)) for cls, (_, shape, _) in self._classes.items()}
+        self._batch_bits: dict[int, np.ndarray] = {}  # reused buffers, per batch size
+        self._batch_words: dict[int, np.ndarray] = {}
         self._atoms: dict[str, dict[tuple, int]] = {cls: {} for cls in domain.classes}
         self._slots: dict[int, tuple[str, int]] = {}
 
@@ -108,29 +114,47 @@ class AtomIndex:
         position = self._atoms[cls].get(atom)
         return self._position(cls, atom) if position is None else position
 
-    def batch_keys(self, arrays: Mapping[str, Any], batch: int) -> list[bytes] | str:
+    def batch_keys(self, arrays: Mapping[str, Any], batch: int) -> list[Hashable] | str:
         """Keys of a batch given as ``class -> bool[batch, *shape]`` (a class left out is all
-        false), one vectorised pass; or what is wrong with it."""
-        columns = []
+        false), one vectorised pass; or what is wrong with it. A frame of at most 64 atoms is
+        keyed by an integer (atom ``j`` is bit ``j``), a larger one by its packed bits."""
+        bits = self._batch_bits.get(batch)
+        if bits is None:
+            bits = self._batch_bits[batch] = np.zeros((batch, self._total), bool)
+        classes = self._classes
         for cls, values in arrays.items():
-            if cls not in self._classes:
-                return f"unknown class '{cls}'; expected one of {', '.join(self._classes)}"
-            shape = self._classes[cls][1]
-            values = np.asarray(values)
+            known = classes.get(cls)
+            if known is None:
+                return f"unknown class '{cls}'; expected one of {', '.join(classes)}"
+            shape, offset = known[1], known[2]
+            if not isinstance(values, np.ndarray):
+                values = np.asarray(values)
             if values.shape != (batch, *shape):
                 return (f"class '{cls}' given as an array of shape {values.shape}; a batch of "
                         f"{batch} frames of '{cls}' is {(batch, *shape)}")
-        for cls, (_, shape, _) in self._classes.items():
-            values = arrays.get(cls)
-            columns.append(np.zeros((batch, int(np.prod(shape))), bool) if values is None
-                           else np.asarray(values, bool).reshape(batch, -1))
-        packed = np.packbits(np.concatenate(columns, axis=1), axis=1)
+            bits[:, offset:offset + self._sizes[cls]] = values.reshape(batch, -1)
+        if len(arrays) < len(classes):
+            for cls, (_, shape, offset) in classes.items():
+                if cls not in arrays:
+                    bits[:, offset:offset + self._sizes[cls]] = False
+        packed = np.packbits(bits, axis=1, bitorder="little")
+        if self._total <= WORD_BITS:
+            word = self._batch_words.get(batch)
+            if word is None:
+                word = self._batch_words[batch] = np.zeros((batch, WORD_BITS // 8), np.uint8)
+            word[:, :packed.shape[1]] = packed
+            return word.view(np.uint64).ravel().tolist()
         return packed.view(np.dtype((np.void, packed.shape[1]))).ravel().tolist()
 
-    def _frame_of_bytes(self, key: bytes) -> dict[str, np.ndarray]:
-        total = sum(int(np.prod(shape)) for _, shape, _ in self._classes.values())
-        bits = np.unpackbits(np.frombuffer(key, np.uint8))[:total].astype(bool)
-        return {cls: bits[offset:offset + int(np.prod(shape))].reshape(shape)
+    def _bits(self, key: Hashable) -> np.ndarray:
+        if isinstance(key, int):
+            return ((key >> np.arange(self._total, dtype=np.uint64)) & 1).astype(bool)
+        bits = np.unpackbits(np.frombuffer(key, np.uint8), bitorder="little")
+        return bits[:self._total].astype(bool)
+
+    def _frame_of_bits(self, key: Hashable) -> dict[str, np.ndarray]:
+        bits = self._bits(key)
+        return {cls: bits[offset:offset + self._sizes[cls]].reshape(shape)
                 for cls, (_, shape, offset) in self._classes.items()}
 
     def frames(self, keys: list[Hashable]) -> list[dict[str, np.ndarray]]:
@@ -139,8 +163,8 @@ class AtomIndex:
         return [built[k] if k in built else built.setdefault(k, self.frame(k)) for k in keys]
 
     def frame(self, key: Hashable) -> dict[str, np.ndarray]:
-        if isinstance(key, bytes):
-            return self._frame_of_bytes(key)
+        if isinstance(key, (int, bytes)):
+            return self._frame_of_bits(key)
         frame = self.domain.empty_frame()
         for part in key:
             if isinstance(part, tuple):
@@ -200,10 +224,6 @@ class NormCore:
         else:
             raise ValueError(f"unknown agent '{agent}'; the domain '{self.domain.name}' has "
                              f"{', '.join(self.domain.agents)}")
-        if backend == "numpy":
-            from normrl.semantics.automaton import Automaton
-
-            self.automaton = Automaton(self.advance, self.initial, batch_step=self.advance)
 
     def advance(self, state: tuple, frame: Mapping[str, Any]) -> tuple[tuple, tuple]:
         """One step of monitor and norm reward on the core's backend, written once: with a

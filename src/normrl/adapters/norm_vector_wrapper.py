@@ -20,7 +20,6 @@ from normrl.adapters.norm_core import (
     resolve_setting,
 )
 from normrl.adapters.norm_spaces import norm_observation_space, with_norms
-from normrl.semantics.automaton import stack_trees
 from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.semantics.timeline import write_trajectory
 from normrl.setting import Setting
@@ -87,10 +86,10 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
                 self.single_observation_space, self.num_envs)
         n = self.num_envs
         if backend == "numpy":
-            from normrl.semantics.automaton import Automaton
+            from normrl.semantics.automaton import Table
 
-            self._automaton = Automaton(core.advance, core.initial, batch_step=core.advance,
-                                        finish=self._finish)
+            self._table = Table(core.advance, core.initial, self._frame, self._finish,
+                                self._describe)
         else:
             import jax
             import jax.numpy as jnp
@@ -98,12 +97,11 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             self._initial = jax.tree_util.tree_map(
                 lambda x: jnp.broadcast_to(x, (n, *x.shape)), core.initial)
             self._advance = compiled(core)[1]
-        self._state: Any = None  # NumPy: a node per sub-env; JAX: the batched device state
-        self._rows = [core.initial_ns] * n  # each sub-env's ns after its last step
-        self._gains = [0.0] * n  # and the norm reward it gained there
-        self._ns = np.array(self._rows)
-        self._restarting = np.zeros(n, bool)
-        self._steps = np.zeros(n, np.int64)
+            self._ns = np.array([core.initial_ns] * n)
+        self._state: Any = None  # NumPy: each sub-env's state number; JAX: the batched state
+        self._restarting: np.ndarray | None = None  # sub-envs the env resets in this step
+        self._t = 0  # steps of the vector env; a sub-env's episode began at step _started
+        self._started = np.zeros(n, np.int64)
         self._episodes = np.full(n, -1, np.int64)
         self._recorded = np.zeros(n, np.int64)
         if record is not None and "{env" not in str(record):
@@ -133,11 +131,11 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         core = self.core
         if core.backend == "numpy":
             if self._state is None:
-                self._state = [self._automaton.initial] * self.num_envs
-            for i in np.flatnonzero(mask):
-                self._state[i] = self._automaton.initial
+                self._state = np.full(self.num_envs, self._table.initial, np.intp)
+            self._state[mask] = self._table.initial
         elif mask.all() or self._state is None:
             self._state = self._initial
+            self._ns[mask] = core.initial_ns
         else:
             import jax
             import jax.numpy as jnp
@@ -146,23 +144,20 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             self._state = jax.tree_util.tree_map(
                 lambda init, now: jnp.where(m.reshape(-1, *([1] * (now.ndim - 1))), init, now),
                 self._initial, self._state)
-        if core.backend == "numpy":
-            for i in np.flatnonzero(mask).tolist():
-                self._rows[i], self._gains[i] = core.initial_ns, 0.0
-            self._ns = np.array(self._rows)
-        else:
             self._ns[mask] = core.initial_ns
-        self._steps[mask] = 0
+        self._started[mask] = self._t
         self._episodes[mask] += 1
+
+    def _norms(self) -> list[np.ndarray]:
+        """[ns, cost, adheres, ends] of every sub-env's current state (new arrays)."""
+        if self.core.backend == "numpy":
+            return self._table.state_outputs(self._state)
+        return self._describe(self._ns)
 
     def _observation(self, obs: Any, ns: np.ndarray) -> Any:
         if not self.observe_norms:
             return obs
         return with_norms(self.single_observation_space, obs, self.core.one_hot(ns), batched=True)
-
-    def _info(self, infos: dict, ns: np.ndarray, reward: np.ndarray) -> dict:
-        return {**infos, "ns": ns, "cost": (ns == VIOLATED).sum(-1),
-                "adheres": (ns == FULFILLED).all(-1), "norm_reward": reward}
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         options = dict(options or {})  # SyncVectorEnv pops reset_mask from the caller's dict
@@ -171,61 +166,61 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         obs, infos = self.env.reset(seed=seed, options=options)
         self._flush(mask)  # an episode cut short by the caller's reset
         self._restart(mask)
-        self._restarting &= ~mask
+        if self._restarting is not None:
+            self._restarting &= ~mask
         if hasattr(self.labeling, "reset"):
             self.labeling.reset(obs, infos, self.env, mask)
-        ns = self._ns.copy()
-        no_reward = np.zeros(self.num_envs, np.float32)
-        return self._observation(obs, ns), self._info(infos, ns, no_reward)
+        ns, cost, adheres, _ = self._norms()
+        info = {**infos, "ns": ns, "cost": cost, "adheres": adheres,
+                "norm_reward": np.zeros(self.num_envs, np.float32)}
+        return self._observation(obs, ns), info
 
-    def _keys_of(self, outputs: Any, live: np.ndarray) -> list[Any]:
-        core, keys, key_of = self.core, [None] * self.num_envs, self.core.atoms.key
-        for i in np.flatnonzero(live).tolist():
+    def _keys_of(self, outputs: Any, live: np.ndarray | None) -> list[Any]:
+        core, key_of = self.core, self.core.atoms.key
+        keys = [None] * self.num_envs
+        for i in (range(self.num_envs) if live is None else np.flatnonzero(live).tolist()):
             key = key_of(outputs[i])
             if key is None:
-                key = core.key(self.labeling, outputs[i], int(self._steps[i]),
+                key = core.key(self.labeling, outputs[i], self._t - int(self._started[i]),
                                int(self._episodes[i]))
             keys[i] = key
         return keys
 
-    def _finish(self, output: tuple) -> tuple[np.ndarray, float]:
-        ns, _, reward = output
-        return np.asarray(ns, np.int8), float(reward[self.core.agent])
+    def _frame(self, key: Any) -> dict[str, np.ndarray]:
+        # a sub-env that restarts in this step has no key: an empty frame, never read
+        return self.core.domain.empty_frame() if key is None else self.core.atoms.frame(key)
 
-    def _advance_numpy(self, keys: list[Any], live: list[int]) -> np.ndarray:
-        # the common case, a (state, frame) pair seen before, costs one dictionary lookup
-        nodes, rows, gains = self._state, self._rows, self._gains
-        missing = []
-        for i in live:
-            known = nodes[i].edges
-            edge = known.get(keys[i]) if known is not None else None
-            if edge is None:
-                missing.append(i)
-            else:
-                nodes[i], (rows[i], gains[i]) = edge
-        if missing:
-            frame = self.core.atoms.frame
-            edges = self._automaton.advance_many(
-                [nodes[i] for i in missing], [keys[i] for i in missing],
-                lambda unseen: stack_trees([frame(keys[missing[j]]) for j in unseen]))
-            for i, edge in zip(missing, edges):
-                nodes[i], (rows[i], gains[i]) = edge
-        self._ns = np.array(rows)
-        return np.array(gains, np.float32)
+    def _finish(self, output: tuple) -> tuple[np.ndarray]:
+        """What a transition gives: the norm reward of the wrapper's agent."""
+        _, _, reward = output
+        gained = 0.0 if self.core.family == NO_REWARD else reward[self.core.agent]
+        return (np.float32(gained),)
 
-    def _advance_jax(self, keys: list[Any], arrays: Mapping | None) -> np.ndarray:
+    def _describe(self, state: Any) -> list[np.ndarray]:
+        """What a state gives (also a batch of them): ns, cost, adheres and whether the norms
+        end the episode there."""
+        core = self.core
+        ns = np.asarray(state[1] if isinstance(state, tuple) else state, np.int8)
+        cost, adheres = (ns == VIOLATED).sum(-1), (ns == FULFILLED).all(-1)
+        ends = (core.end_on_adherence & adheres) | (core.end_on_violation & (cost > 0))
+        return [ns, cost, adheres, ends]
+
+    def _advance_jax(self, keys: list[Any], arrays: Mapping | None) -> tuple[list, np.ndarray]:
         core = self.core
         empty = core.domain.empty_frame()
         if arrays is not None:  # the batch as the labeling gave it
             batch = {cls: np.asarray(arrays[cls], bool) if cls in arrays
                      else np.zeros((self.num_envs, *v.shape), bool) for cls, v in empty.items()}
         else:
-            frames = [empty if key is None else core.atoms.frame(key) for key in keys]
+            frames = [self._frame(key) for key in keys]
             batch = {cls: np.stack([f[cls] for f in frames]) for cls in empty}
         *state, out = self._advance(*self._state, batch)
         self._state = tuple(state)
         self._ns = np.array(self._state[1], dtype=np.int8)
-        return np.asarray(out)[:, 2 * core.num_norms + core.agent].astype(np.float32)
+        gained = np.asarray(out)[:, 2 * core.num_norms + core.agent].astype(np.float32)
+        if core.family == NO_REWARD:
+            gained[:] = 0.0
+        return self._describe(self._ns), gained
 
     def step(self, actions: Any):
         if self._state is None:
@@ -233,7 +228,7 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         obs, reward, terminated, truncated, infos = self.env.step(actions)
         core, restarting = self.core, self._restarting
         outputs = self.labeling(obs, actions, infos, self.env)
-        live = ~restarting
+        live = None if restarting is None else ~restarting
         if isinstance(outputs, Mapping):
             keys = core.atoms.batch_keys(outputs, self.num_envs)
             if isinstance(keys, str):
@@ -244,26 +239,30 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         else:
             keys = self._keys_of(outputs, live)
         if self.record is not None:
-            for i in np.flatnonzero(live):
+            for i in range(self.num_envs) if live is None else np.flatnonzero(live).tolist():
                 self._keys[i].append(keys[i])
         if core.backend == "numpy":
-            gained = self._advance_numpy(keys, np.flatnonzero(live).tolist())
+            self._state, (gained,), norms = self._table.step(self._state, keys)
         else:
-            gained = self._advance_jax(keys, outputs if isinstance(outputs, Mapping) else None)
-        self._steps += 1
-        if restarting.any():  # these sub-envs were reset by the env in this step
+            norms, gained = self._advance_jax(keys, outputs if isinstance(outputs, Mapping)
+                                              else None)
+        self._t += 1
+        if restarting is not None:  # these sub-envs were reset by the env in this step
             self._restart(restarting)
             if hasattr(self.labeling, "reset"):
                 self.labeling.reset(obs, infos, self.env, restarting.copy())
-        ns = self._ns.copy()
-        gained = np.where(restarting | (core.family == NO_REWARD), 0.0, gained).astype(np.float32)
-        info = self._info(infos, ns, gained)
-        terminated = np.asarray(terminated, bool) | (
-            live & ((core.end_on_adherence & info["adheres"])
-                    | (core.end_on_violation & (info["cost"] > 0))))
+            norms = self._norms()
+            gained[restarting] = 0.0
+            norms[3] &= live
+        ns, cost, adheres, ends = norms
+        info = {**infos, "ns": ns, "cost": cost, "adheres": adheres, "norm_reward": gained}
+        terminated = np.asarray(terminated, bool) | ends
         truncated = np.asarray(truncated, bool)
-        self._flush(terminated | truncated)
-        self._restarting = (terminated | truncated) if self.autoreset else np.zeros_like(restarting)
+        if self.record is not None or self.autoreset:
+            done = terminated | truncated
+            self._flush(done)
+            if self.autoreset:
+                self._restarting = done if done.any() else None
         return (self._observation(obs, ns), np.asarray(reward) + gained, terminated, truncated,
                 info)
 
