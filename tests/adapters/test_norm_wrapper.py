@@ -67,7 +67,7 @@ def test_norm_states_equal_normrl_verify_on_the_recorded_trajectory(tmp_path, ca
 def test_info_reward_and_termination():
     env = wrapped(reward="stop_after_violation")
     _, info = env.reset(seed=0)
-    assert info["ns_letters"] == ["n", "n", "n"] and info["cost"] == 0
+    assert info["ns_letters"] == "nnn" and info["cost"] == 0
     env.unwrapped.pos = 1  # at the battery: pick, walk to the register, pay
     _, reward, terminated, _, info = env.step(2)
     assert info["ns_letters"][0] == "f" and not terminated
@@ -211,3 +211,23 @@ def test_jax_wrappers_of_one_setting_share_one_compilation():
         for t in range(10):
             env.step(t % len(ACTIONS))
     assert advance._cache_size() == 1  # no step recompiled
+
+
+def test_a_deep_copy_of_info_copies_the_inner_entries_and_shares_the_frozen_ones():
+    """SB3's DummyVecEnv deep-copies every step's infos: the norm entries are immutable, so
+    the copy shares them, and copies the rest as ``copy.deepcopy`` does."""
+    import copy
+
+    from normrl.adapters.norm_core import StepInfo, frozen
+
+    info = StepInfo({"mask": np.ones(3), "seen": [1]}, ns=frozen([0, 2], np.int8), cost=1,
+                    ns_letters="nv")
+    copied = copy.deepcopy([info])[0]
+    assert type(copied) is StepInfo and copied.keys() == info.keys()
+    assert copied["mask"] is not info["mask"] and copied["seen"] is not info["seen"]
+    np.testing.assert_array_equal(copied["mask"], info["mask"])
+    assert copied["ns"] is info["ns"] and not copied["ns"].flags.writeable
+    assert type(info["ns"] == 2) is np.ndarray  # what NumPy computes from it is plain
+    thawed = info["ns"].copy()
+    thawed[0] = 1  # a writable copy is an array like any other, and copies as one
+    assert copy.deepcopy(thawed) is not thawed

@@ -114,7 +114,7 @@ def test_numpy_and_jax_agree_and_rewards_go_to_each_norms_agents():
     env = wrapped(reward="transitions", terminate_on_adherence=False)
     env.reset(seed=0)
     _, rewards, _, _, infos = env.step({"buyer": 1, "seller": 0})  # a right pick: mustUse f
-    assert infos["buyer"]["ns_letters"] == ["f", "n"]
+    assert infos["buyer"]["ns_letters"] == "fn"
     # mustUse names only the Buyer: its +1/2 goes to the buyer, the seller gets the penalty
     assert rewards["buyer"] == pytest.approx(0.5 - 1e-4)
     assert rewards["seller"] == pytest.approx(-1e-4)

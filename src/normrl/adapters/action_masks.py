@@ -46,7 +46,7 @@ def predicted_action_masks(wrapper: Any) -> np.ndarray:
         key = core.atoms.key(atoms)
         if key is None:  # not a frame: the one LabelingError, naming predict
             key = core.key(wrapper.predict, atoms, wrapper._t, wrapper.episode)
-        after.append(wrapper._advance(key, {})[1])  # the wrapper's own node stays as it is
+        after.append(wrapper._advance(key)[1][0])  # the wrapper's own node stays as it is
     ns, before = np.stack(after), np.asarray(wrapper._ns)
     allowed = ~np.any((ns == VIOLATED) & (before != VIOLATED), axis=-1)
     if not allowed.any():

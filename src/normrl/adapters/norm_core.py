@@ -11,6 +11,7 @@ the JAX backend it is one jitted call (vmapped in the vector wrapper).
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 from collections.abc import Callable, Hashable, Mapping
@@ -62,8 +63,7 @@ class AtomIndex:
             offset += int(np.prod(shape, dtype=np.int64))
         self._total = offset
         self._sizes = {cls: int(np.prod(shape)) for cls, (_, shape, _) in self._classes.items()}
-        self._batch_bits: dict[int, np.ndarray] = {}  # reused buffers, per batch size
-        self._batch_words: dict[int, np.ndarray] = {}
+        self._batch_buffers: dict[int, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
         self._atoms: dict[str, dict[tuple, int]] = {cls: {} for cls in domain.classes}
         self._slots: dict[int, tuple[str, int]] = {}
 
@@ -118,32 +118,28 @@ class AtomIndex:
         """Keys of a batch given as ``class -> bool[batch, *shape]`` (a class left out is all
         false), one vectorised pass; or what is wrong with it. A frame of at most 64 atoms is
         keyed by an integer (atom ``j`` is bit ``j``), a larger one by its packed bits."""
-        bits = self._batch_bits.get(batch)
-        if bits is None:
-            bits = self._batch_bits[batch] = np.zeros((batch, self._total), bool)
         classes = self._classes
         for cls, values in arrays.items():
             known = classes.get(cls)
             if known is None:
                 return f"unknown class '{cls}'; expected one of {', '.join(classes)}"
-            shape, offset = known[1], known[2]
-            if not isinstance(values, np.ndarray):
-                values = np.asarray(values)
-            if values.shape != (batch, *shape):
-                return (f"class '{cls}' given as an array of shape {values.shape}; a batch of "
-                        f"{batch} frames of '{cls}' is {(batch, *shape)}")
-            bits[:, offset:offset + self._sizes[cls]] = values.reshape(batch, -1)
-        if len(arrays) < len(classes):
-            for cls, (_, shape, offset) in classes.items():
-                if cls not in arrays:
-                    bits[:, offset:offset + self._sizes[cls]] = False
+            shape = known[1]
+            if np.shape(values) != (batch, *shape):
+                return (f"class '{cls}' given as an array of shape {np.shape(values)}; a batch "
+                        f"of {batch} frames of '{cls}' is {(batch, *shape)}")
+        buffers = self._batch_buffers.get(batch)
+        if buffers is None:  # bits padded to whole words, and an all-false block per class
+            width = -(-self._total // WORD_BITS) * WORD_BITS
+            buffers = self._batch_buffers[batch] = (
+                np.zeros((batch, width), bool),
+                {cls: np.zeros((batch, size), bool) for cls, size in self._sizes.items()})
+        bits, absent = buffers
+        np.concatenate([absent[cls] if values is None else np.asarray(values).reshape(batch, -1)
+                        for cls, values in ((c, arrays.get(c)) for c in classes)],
+                       axis=1, out=bits[:, :self._total], casting="unsafe")
         packed = np.packbits(bits, axis=1, bitorder="little")
         if self._total <= WORD_BITS:
-            word = self._batch_words.get(batch)
-            if word is None:
-                word = self._batch_words[batch] = np.zeros((batch, WORD_BITS // 8), np.uint8)
-            word[:, :packed.shape[1]] = packed
-            return word.view(np.uint64).ravel().tolist()
+            return packed.view(np.uint64).ravel().tolist()
         return packed.view(np.dtype((np.void, packed.shape[1]))).ravel().tolist()
 
     def _bits(self, key: Hashable) -> np.ndarray:
@@ -290,9 +286,59 @@ class NormCore:
         return np.eye(3, dtype=np.float32)[ns.astype(np.int64)].reshape(*ns.shape[:-1], -1)
 
     def info(self, ns: np.ndarray, final: np.ndarray, norm_reward: Any) -> dict[str, Any]:
-        return {"ns": ns, "ns_letters": [STATE_LETTERS[s] for s in ns.tolist()],
-                "ns_final": final, "cost": int((ns == VIOLATED).sum()),
+        """The norm entries of a step's ``info``: small, and cheap to deep-copy (SB3's
+        ``DummyVecEnv`` deep-copies every step's infos), so the arrays are :func:`frozen`
+        and the letters one string."""
+        ns = frozen(ns, np.int8)
+        letters = "".join(STATE_LETTERS[s] for s in ns.tolist())
+        return {"ns": ns, "ns_letters": letters,
+                "ns_final": frozen(final, bool), "cost": int((ns == VIOLATED).sum()),
                 "adheres": bool((ns == FULFILLED).all()), "norm_reward": float(norm_reward)}
+
+
+class FrozenArray(np.ndarray):
+    """A read-only array that ``copy.copy`` and ``copy.deepcopy`` return as it is (a
+    writable one, made from it by ``copy()`` or ``astype``, copies as usual); what NumPy
+    computes from it is a plain array."""
+
+    def __copy__(self) -> np.ndarray:
+        return self if not self.flags.writeable else np.ndarray.__copy__(self)
+
+    def __deepcopy__(self, memo: dict) -> np.ndarray:
+        return self if not self.flags.writeable else np.ndarray.__deepcopy__(self, memo)
+
+    def __array_wrap__(self, array: np.ndarray, context: Any = None,
+                       return_scalar: bool = False) -> Any:
+        return array[()] if return_scalar else array.view(np.ndarray)
+
+
+def frozen(values: Any, dtype: Any) -> FrozenArray:
+    """``values`` as a new read-only :class:`FrozenArray` of ``dtype``."""
+    out = np.array(values, dtype).view(FrozenArray)
+    out.flags.writeable = False
+    return out
+
+
+class StepInfo(dict):
+    """A wrapper's ``info``: a plain dict whose deep copy skips what needs no copying, the
+    immutable values (numbers, strings, read-only :class:`FrozenArray`), and deep-copies the
+    rest (the inner environment's entries) as ``copy.deepcopy`` does."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict) -> StepInfo:
+        out = StepInfo()
+        memo[id(self)] = out
+        for key, value in self.items():
+            kind = type(value)
+            if kind in _IMMUTABLE or (kind is FrozenArray and not value.flags.writeable):
+                out[key] = value
+            else:
+                out[copy.deepcopy(key, memo)] = copy.deepcopy(value, memo)
+        return out
+
+
+_IMMUTABLE = frozenset({int, float, bool, str, type(None)})
 
 
 def compiled(core: NormCore) -> tuple[Callable, Callable]:

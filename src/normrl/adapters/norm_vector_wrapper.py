@@ -1,6 +1,7 @@
 """An institution's norms on a Gymnasium vector environment: :class:`NormVectorWrapper`, the
 batched :class:`~normrl.adapters.norm_wrapper.NormWrapper` (one monitor state per
-sub-environment, all stepped by one jitted, vmapped call)."""
+sub-environment, all stepped by a few gathers from a transition table, or by one jitted,
+vmapped call)."""
 
 from __future__ import annotations
 
@@ -29,8 +30,9 @@ BatchLabeling = Callable[[Any, Any, dict, gymnasium.vector.VectorEnv], Any]
 
 class NormVectorWrapper(gymnasium.vector.VectorWrapper):
     """:class:`NormWrapper` for a ``gymnasium.vector.VectorEnv``: one monitor state per
-    sub-environment. On the NumPy backend (the default) the (state, frame) pairs not seen
-    before are stepped together by one batched NumPy call and the others are looked up; on
+    sub-environment. On the NumPy backend (the default) the batch is stepped by gathers from
+    a :class:`~normrl.semantics.automaton.Table` of the transitions seen so far, and the
+    pairs not seen before by one batched NumPy call; on
     ``backend="jax"`` every step is one jitted, vmapped call (see docs/adapters.md for where
     each is faster).
 

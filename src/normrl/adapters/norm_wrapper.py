@@ -21,9 +21,12 @@ adds the reward family's norm reward to the environment's reward, may end the ep
 puts into ``info``:
 
 * ``ns``: int8[N], every norm's state (0 n, 1 f, 2 v), as in :mod:`normrl.adapters.gymnasium`;
-* ``ns_letters``: the same as a list of ``"n"``/``"f"``/``"v"``; ``ns_final``: bool[N];
+* ``ns_letters``: the same as one string of ``"n"``/``"f"``/``"v"``; ``ns_final``: bool[N];
 * ``cost``: how many norms are v; ``adheres``: every norm is f; ``norm_reward``: the norm part
   of the returned reward.
+
+The arrays are read-only and ``info`` is a :class:`~normrl.adapters.norm_core.StepInfo`, a
+dict whose deep copy (SB3's ``DummyVecEnv`` makes one every step) shares them.
 
 ``observe_norms`` appends the one-hot norm states to a 1-D Box observation, or adds them under
 the key ``"norms"`` of a Dict observation.
@@ -43,6 +46,7 @@ from normrl.adapters.norm_core import (
     LabelingError,
     NormCore,
     PathLike,
+    StepInfo,
     compiled,
     resolve_setting,
 )
@@ -106,12 +110,20 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         return self.core.setting
 
     def _advance_numpy(self, state: tuple, frame: dict) -> tuple[tuple, tuple]:
-        # what info needs of a transition, computed once per distinct (state, frame)
+        # what a step needs of a transition, computed once per distinct (state, frame)
         state, (ns, final, reward) = self.core.advance(state, frame)
-        ns, final = np.array(ns, np.int8), np.array(final, bool)
-        ns.flags.writeable = final.flags.writeable = False  # shared by every step it recurs in
         gained = float(reward[self.core.agent]) if self.core.family != NO_REWARD else 0.0
-        return state, (ns, final, gained, self.core.info(ns, final, gained))
+        return state, self._outcome(np.asarray(ns), np.asarray(final), gained)
+
+    def _outcome(self, ns: np.ndarray, final: np.ndarray,
+                 gained: float) -> tuple[np.ndarray, float, bool, dict]:
+        """(ns, the norm reward gained, whether the norms end the episode, the norm part of
+        ``info``) of a step; ns and the arrays of ``info`` are read-only."""
+        core = self.core
+        info = core.info(ns, final, gained)
+        ends = ((core.end_on_adherence and info["adheres"])
+                or (core.end_on_violation and info["cost"] > 0))
+        return info["ns"], gained, bool(ends), info
 
     def _observation(self, obs: Any, ns: np.ndarray) -> Any:
         if not self.observe_norms:
@@ -127,10 +139,8 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         self._node = self._automaton.initial if core.backend == "numpy" else core.initial
         if hasattr(self.labeling, "reset"):
             self.labeling.reset(obs, info, self.env)
-        ns = core.initial_ns.copy()
-        info = {**info, **core.initial_info}
-        info["ns"], info["ns_final"] = ns, core.initial_info["ns_final"].copy()
-        info["ns_letters"] = core.initial_info["ns_letters"].copy()
+        info = StepInfo(info, **core.initial_info)
+        ns = info["ns"]
         self._ns, self._last = ns, (obs, info)
         return self._observation(obs, ns), info
 
@@ -143,34 +153,31 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         key = core.atoms.key(atoms)
         if key is None:  # not a frame: the one LabelingError, whatever the backend
             key = core.key(self.labeling, atoms, self._t, self.episode)
-        self._node, ns, gained, info = self._advance(key, info)
+        self._node, (ns, gained, ends, norms) = self._advance(key)
         self._t += 1
         if self.record is not None:
             self._keys.append(key)
-        terminated = (bool(terminated) or (core.end_on_adherence and info["adheres"])
-                      or (core.end_on_violation and info["cost"] > 0))
+        info = StepInfo(info, **norms)
+        terminated = bool(terminated) or ends
         if terminated or truncated:
             self._flush()
         self._ns, self._last = ns, (obs, info)
-        return (self._observation(obs, ns), float(reward) + gained, terminated, bool(truncated),
-                info)
+        if self.observe_norms:
+            obs = self._observation(obs, ns)
+        return obs, float(reward) + gained, terminated, bool(truncated), info
 
-    def _advance(self, key: Hashable, info: dict) -> tuple[Any, np.ndarray, float, dict]:
-        """(the monitor's node after the frame of ``key``, ns, the norm reward gained, ``info``
-        with the norm entries); the wrapper's own node is left as it is."""
+    def _advance(self, key: Hashable) -> tuple[Any, tuple[np.ndarray, float, bool, dict]]:
+        """(the monitor's node after the frame of ``key``, :meth:`_outcome` of the step); the
+        wrapper's own node is left as it is."""
         core = self.core
         if core.backend == "numpy":
-            node, (ns, final, gained, static) = self._automaton.advance(
-                self._node, key, core.atoms.frame)
-            info = {**info, **static}
-            info["ns_letters"] = static["ns_letters"].copy()
-            return node, ns, gained, info
+            return self._automaton.advance(self._node, key, core.atoms.frame)
         *state, out = self._advance_jax(*self._node, core.atoms.frame(key))
         out = np.asarray(out)
         n = core.num_norms
-        ns, final, norm_reward = out[:n].astype(np.int8), out[n:2 * n] > 0, out[2 * n:]
+        ns, final, norm_reward = out[:n], out[n:2 * n] > 0, out[2 * n:]
         gained = float(norm_reward[core.agent]) if core.family != NO_REWARD else 0.0
-        return tuple(state), ns, gained, {**info, **core.info(ns, final, gained)}
+        return tuple(state), self._outcome(ns, final, gained)
 
     def action_masks(self) -> np.ndarray:
         """The actions after which, by ``predict``, no norm would be violated (sb3-contrib's
