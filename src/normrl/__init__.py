@@ -6,6 +6,7 @@ and PyYAML; JAX is imported by the monitor, the rewards and the environments on 
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 __version__ = "0.1.0"
@@ -59,7 +60,6 @@ __all__ = [
 
 
 def _register_gymnasium() -> None:
-    """``gymnasium.make("normrl/Store-v0")`` works after ``import normrl`` (without JAX)."""
     try:
         from normrl.adapters.gymnasium import register_envs
     except ImportError:  # gymnasium is optional: pip install normrl[gym]
@@ -67,4 +67,33 @@ def _register_gymnasium() -> None:
     register_envs()
 
 
-_register_gymnasium()
+class _RegisterWithGymnasium:
+    """``gymnasium.make("normrl/Store-v0")`` works after ``import normrl`` without making
+    ``import normrl`` import gymnasium (a quarter of a second): the ids are registered now
+    if gymnasium is loaded, else when it is. This finder sits on ``sys.meta_path`` until
+    gymnasium is imported, and then has gymnasium's own loader register the ids after
+    running gymnasium's ``__init__``; it answers no other import."""
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
+        if fullname != "gymnasium":
+            return None
+        import importlib.util
+
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        loader = getattr(spec, "loader", None)
+        if loader is not None and hasattr(loader, "exec_module"):
+            run = loader.exec_module
+
+            def exec_module(module: Any) -> None:
+                run(module)
+                _register_gymnasium()
+
+            loader.exec_module = exec_module
+        return spec
+
+
+if "gymnasium" in sys.modules:
+    _register_gymnasium()
+elif not any(isinstance(f, _RegisterWithGymnasium) for f in sys.meta_path):
+    sys.meta_path.insert(0, _RegisterWithGymnasium())

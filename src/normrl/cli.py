@@ -139,7 +139,9 @@ def _verify(args) -> int:
     return EXIT_DOES_NOT_ADHERE if counts["does_not_adhere"] else EXIT_ADHERES
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The ``normrl`` parser; with ``only="verify"`` the other subcommands are left out,
+    since their parsers import their packages (verify starts sooner without them)."""
     parser = _Parser(prog="normrl", description="Reinforcement-learning agents that learn "
                                                 "to follow the norms of an institution.",
                      epilog="Exit status: 0 success (verify: adheres), 1 verify: does not "
@@ -154,6 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
                              f"{DEBUG_VARIABLE}=1)")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_verify(subparsers)
+    if only == "verify":
+        return parser
     from normrl.train.cli import add_evaluate_parser, add_train_parser  # argparse only: no JAX
 
     add_train_parser(subparsers)
@@ -173,7 +177,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run a subcommand. Exit status: 0 success (verify: adheres), 1 verify: does not adhere,
     2 bad input (one line naming what and where), 3 an internal error (a bug: one line, the
     traceback only with --debug or NORMRL_DEBUG=1), 130 interrupted."""
-    parser = build_parser()
+    words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+    parser = build_parser(only=words[0] if words else None)
     for subparser in _subparsers(parser):  # --debug is accepted after the subcommand too
         subparser.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                                help=argparse.SUPPRESS)

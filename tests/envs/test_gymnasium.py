@@ -49,11 +49,12 @@ def test_vector_env_steps_a_batch():
 
 
 def test_registration_does_not_pull_in_jax():
+    """``import normrl`` leaves gymnasium unimported, and the ids are there once it is."""
     import subprocess
     import sys
 
-    code = ("import sys, normrl, normrl.envs; from normrl.adapters.gymnasium import register_envs;"
-            " register_envs(); import gymnasium; gymnasium.spec('normrl/FactoryYard-v0');"
-            " print('jax' in sys.modules)")
+    code = ("import sys, normrl, normrl.envs; lazy = 'gymnasium' not in sys.modules;"
+            " import gymnasium; gymnasium.spec('normrl/FactoryYard-v0');"
+            " print(lazy, 'jax' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "True False"

@@ -3,7 +3,7 @@
     env = GymnasiumEnv("Store-v0", institution="store", view="abstract", render_mode="rgb_array")
     vec = GymnasiumVectorEnv("Store-v0", num_envs=1024)      # one jitted, vmapped step
 
-After :func:`register_envs` (``import normrl`` calls it when gymnasium is installed) the same
+After :func:`register_envs` (``import normrl`` has it called when gymnasium is imported) the same
 environments are ``gymnasium.make("normrl/Store-v0", **params)`` and
 ``gymnasium.make_vec("normrl/Store-v0", num_envs=..., vectorization_mode="vector_entry_point")``.
 Keyword arguments are those of :func:`normrl.envs.make`. ``info`` holds ``ns`` (each norm's
