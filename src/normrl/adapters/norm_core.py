@@ -341,6 +341,17 @@ class StepInfo(dict):
 _IMMUTABLE = frozenset({int, float, bool, str, type(None)})
 
 
+def constants_key(core: NormCore) -> tuple:
+    """What a step of ``core`` depends on besides (state, frame), as a hashable key: the
+    monitor's program, triple masks and reward parameters (two cores with equal keys step
+    alike)."""
+    from normrl.semantics.automaton import leaves
+
+    parts = leaves((core.initial_state.triples, core.params, core.norm_agents, core.role_agents))
+    return (core.monitor.program,
+            tuple((np.asarray(x).tobytes(), np.shape(x), np.asarray(x).dtype.str) for x in parts))
+
+
 def compiled(core: NormCore) -> tuple[Callable, Callable]:
     """JAX backend: :meth:`NormCore.advance` jitted, single and vmapped, with the constants
     (triple masks, reward parameters) baked in rather than passed, since each argument leaf

@@ -35,6 +35,7 @@ the key ``"norms"`` of a Dict observation.
 from __future__ import annotations
 
 from collections.abc import Hashable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,7 @@ from normrl.adapters.norm_core import (
     PathLike,
     StepInfo,
     compiled,
+    constants_key,
     resolve_setting,
 )
 from normrl.adapters.norm_spaces import NORMS_KEY, norm_observation_space, with_norms  # noqa: F401
@@ -96,9 +98,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         self._keys: list[Any] = []
         self._node: Any = None  # NumPy: the automaton's node; JAX: the state on the device
         if backend == "numpy":
-            from normrl.semantics.automaton import Automaton
-
-            self._automaton = Automaton(self._advance_numpy, core.initial)
+            self._automaton = shared_automaton(core)
         else:
             self._advance_jax = compiled(core)[0]
         # the shield from predict(obs, action, info, env) -> atoms: see action_masks
@@ -108,22 +108,6 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     @property
     def setting(self) -> Setting:
         return self.core.setting
-
-    def _advance_numpy(self, state: tuple, frame: dict) -> tuple[tuple, tuple]:
-        # what a step needs of a transition, computed once per distinct (state, frame)
-        state, (ns, final, reward) = self.core.advance(state, frame)
-        gained = float(reward[self.core.agent]) if self.core.family != NO_REWARD else 0.0
-        return state, self._outcome(np.asarray(ns), np.asarray(final), gained)
-
-    def _outcome(self, ns: np.ndarray, final: np.ndarray,
-                 gained: float) -> tuple[np.ndarray, float, bool, dict]:
-        """(ns, the norm reward gained, whether the norms end the episode, the norm part of
-        ``info``) of a step; ns and the arrays of ``info`` are read-only."""
-        core = self.core
-        info = core.info(ns, final, gained)
-        ends = ((core.end_on_adherence and info["adheres"])
-                or (core.end_on_violation and info["cost"] > 0))
-        return info["ns"], gained, bool(ends), info
 
     def _observation(self, obs: Any, ns: np.ndarray) -> Any:
         if not self.observe_norms:
@@ -167,7 +151,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         return obs, float(reward) + gained, terminated, bool(truncated), info
 
     def _advance(self, key: Hashable) -> tuple[Any, tuple[np.ndarray, float, bool, dict]]:
-        """(the monitor's node after the frame of ``key``, :meth:`_outcome` of the step); the
+        """(the monitor's node after the frame of ``key``, :func:`_outcome` of the step); the
         wrapper's own node is left as it is."""
         core = self.core
         if core.backend == "numpy":
@@ -177,7 +161,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         n = core.num_norms
         ns, final, norm_reward = out[:n], out[n:2 * n] > 0, out[2 * n:]
         gained = float(norm_reward[core.agent]) if core.family != NO_REWARD else 0.0
-        return tuple(state), self._outcome(ns, final, gained)
+        return tuple(state), _outcome(core, ns, final, gained)
 
     def action_masks(self) -> np.ndarray:
         """The actions after which, by ``predict``, no norm would be violated (sb3-contrib's
@@ -209,6 +193,40 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     def close(self) -> None:
         self._flush()
         super().close()
+
+
+def _outcome(core: NormCore, ns: np.ndarray, final: np.ndarray,
+             gained: float) -> tuple[np.ndarray, float, bool, dict]:
+    """(ns, the norm reward gained, whether the norms end the episode, the norm part of
+    ``info``) of a step; ns and the arrays of ``info`` are read-only."""
+    info = core.info(ns, final, gained)
+    ends = ((core.end_on_adherence and info["adheres"])
+            or (core.end_on_violation and info["cost"] > 0))
+    return info["ns"], gained, bool(ends), info
+
+
+def _numpy_step(core: NormCore, state: tuple, frame: dict) -> tuple[tuple, tuple]:
+    # what a step needs of a transition, computed once per distinct (state, frame)
+    state, (ns, final, reward) = core.advance(state, frame)
+    gained = float(reward[core.agent]) if core.family != NO_REWARD else 0.0
+    return state, _outcome(core, np.asarray(ns), np.asarray(final), gained)
+
+
+def shared_automaton(core: NormCore) -> Any:
+    """The NumPy backend's memo of :func:`_numpy_step`, one per setting, reward and agent in
+    this process: the copies of an environment in a vector env (SB3's ``DummyVecEnv``, say)
+    share what each of them has computed, as the JAX backend shares one compilation."""
+    from normrl.semantics.automaton import Automaton
+
+    key = (constants_key(core), core.family, core.agent, core.end_on_adherence,
+           core.end_on_violation)
+    automaton = _AUTOMATA.get(key)
+    if automaton is None:
+        automaton = _AUTOMATA[key] = Automaton(partial(_numpy_step, core), core.initial)
+    return automaton
+
+
+_AUTOMATA: dict[tuple, Any] = {}
 
 
 __all__ = ["LabelingError", "NormCore", "NormWrapper", "NormrlError", "norm_observation_space",

@@ -125,8 +125,20 @@ def _loop(env, actions: np.ndarray, ends: np.ndarray, seed: int) -> float:
     return clock() - start
 
 
+def _medians(times: dict[str, list[float]], work: int) -> dict[str, Any]:
+    """Steps/s from the median time of each loop, and each wrapped loop's overhead in µs per
+    step as the median over rounds of (wrapped − raw) in the same round."""
+    out: dict[str, Any] = {"raw_steps_per_s": work / float(np.median(times["raw"]))}
+    for key, wrapped in times.items():
+        if key != "raw":
+            out[f"{key}_steps_per_s"] = work / float(np.median(wrapped))
+            out[f"{key}_overhead_us"] = float(np.median(
+                np.subtract(wrapped, times["raw"]))) / work * 1e6
+    return out
+
+
 def overhead(name: str, steps: int, rounds: int, backends=("numpy",)) -> dict[str, Any]:
-    """Raw and wrapped steps/s of one env, and the overhead per step, best of ``rounds``
+    """Raw and wrapped steps/s of one env, and the overhead per step, medians of ``rounds``
     alternating rounds; per backend. The raw env resets where the wrapped one ended an
     episode (at adherence, at a violation, or where Taxi itself ends it)."""
     make, wrap = _envs(name)
@@ -141,13 +153,8 @@ def overhead(name: str, steps: int, rounds: int, backends=("numpy",)) -> dict[st
         times["raw"].append(_loop(raw, actions, ends[r], seed=r))
         for b, env in wrapped.items():
             times[b].append(_loop(env, actions, ends[r], seed=r))
-    best = {k: min(v) for k, v in times.items()}
-    out = {"env": raw.spec.id, "steps": steps, "rounds": rounds,
-           "episodes": int(ends[0].sum()) + 1, "raw_steps_per_s": steps / best["raw"]}
-    for b in backends:
-        out[f"{b}_steps_per_s"] = steps / best[b]
-        out[f"{b}_overhead_us"] = (best[b] - best["raw"]) / steps * 1e6
-    return out
+    return {"env": raw.spec.id, "steps": steps, "rounds": rounds,
+            "episodes": int(ends[0].sum()) + 1, **_medians(times, steps)}
 
 
 def vector_overhead(num_envs: int, steps: int, rounds: int, backends=("numpy",),
@@ -213,13 +220,10 @@ def vector_overhead(num_envs: int, steps: int, rounds: int, backends=("numpy",),
     for r in range(rounds):  # alternating, so that a busy spell of the machine hits all alike
         for k, env in envs.items():
             times[k].append(loop(env, ends[r], seed=r))
-    best = {k: min(v) for k, v in times.items()}
-    out = {"num_envs": num_envs, "steps": steps,
-           "raw_sub_env_steps_per_s": steps * num_envs / best["raw"]}
-    for b in backends:
-        out[f"{b}_sub_env_steps_per_s"] = steps * num_envs / best[b]
-        out[f"{b}_overhead_us_per_sub_env"] = (best[b] - best["raw"]) / (steps * num_envs) * 1e6
-    return out
+    figures = _medians(times, steps * num_envs)  # per sub-environment step
+    return {"num_envs": num_envs, "steps": steps, "rounds": rounds,
+            **{k.replace("steps_per_s", "sub_env_steps_per_s").replace(
+                "overhead_us", "overhead_us_per_sub_env"): v for k, v in figures.items()}}
 
 
 def sb3_wrapped(steps: int, n_envs: int = 8, rounds: int = 2,
@@ -228,7 +232,8 @@ def sb3_wrapped(steps: int, n_envs: int = 8, rounds: int = 2,
     ``rewards``, the same PPO. ``stop_after_violation`` leaves the episodes as long as Taxi's
     own (until adherence); ``restart_after_violation`` ends them at the first violation, so
     the wrapped run also pays for many more of Taxi's resets. CPU time of this process (PPO
-    on one torch thread), best of ``rounds`` alternating runs."""
+    on one torch thread); rounds run the three in alternation, and each figure is the median
+    over rounds (a ratio: of the ratios within each round)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -248,46 +253,59 @@ def sb3_wrapped(steps: int, n_envs: int = 8, rounds: int = 2,
 
     factories = {"raw": lambda: taxi.TaxiFeatures(make()),
                  **{r: (lambda r=r: wrap(taxi.TaxiFeatures(make()), reward=r)) for r in rewards}}
-    best = {k: 0.0 for k in factories}
-    for _ in range(rounds):  # alternating, best of each: the machine's load varies
+    rates: dict[str, list[float]] = {k: [] for k in factories}
+    for _ in range(rounds):  # alternating: a busy spell of the machine hits all alike
         for k, factory in factories.items():
-            best[k] = max(best[k], run(factory))
-    out: dict[str, Any] = {"raw_env_steps_per_s": best["raw"], "n_envs": n_envs,
-                           "steps": steps, "rounds": rounds}
+            rates[k].append(run(factory))
+    out: dict[str, Any] = {"raw_env_steps_per_s": float(np.median(rates["raw"])),
+                           "n_envs": n_envs, "steps": steps, "rounds": rounds, "runs": rates}
     for reward in rewards:
-        out[reward] = {"wrapped_env_steps_per_s": best[reward],
-                       "ratio": best[reward] / best["raw"]}
+        out[reward] = {"wrapped_env_steps_per_s": float(np.median(rates[reward])),
+                       "ratio": float(np.median(np.divide(rates[reward], rates["raw"])))}
     return out
 
 
 def verify_wall(repeats: int) -> dict[str, Any]:
     """``normrl verify`` on the 42-step example in a fresh interpreter, as a user runs it:
-    best wall time and CPU time of the child, and whether JAX was imported."""
+    median wall time and CPU time of the child, and whether JAX was imported. Python reads
+    normrl's bytecode from a cache, as it does for an installed package (a first, untimed
+    run writes it to a temporary ``PYTHONPYCACHEPREFIX``; a machine that sets
+    ``PYTHONDONTWRITEBYTECODE`` would otherwise compile every module at every start)."""
+    import os
     import resource
+    import tempfile
 
     probe = ("import sys\nfrom normrl.cli import main\ncode = main(['verify', *sys.argv[1:]])\n"
              "print('jax imported:', 'jax' in sys.modules, file=sys.stderr)\nsys.exit(code)")
+    command = [sys.executable, "-m", "normrl.cli", "verify", *VERIFY_FILES]
+    cache = tempfile.TemporaryDirectory(prefix="normrl-bench-pycache-")
+    env = {**{k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"},
+           "PYTHONPYCACHEPREFIX": cache.name}
+    subprocess.run(command, cwd=ROOT, capture_output=True, env=env, check=False)  # writes the cache
     walls, cpus = [], []
     for _ in range(repeats):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "normrl.cli", "verify", *VERIFY_FILES],
-                              cwd=ROOT, capture_output=True, text=True)
+        done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, env=env)
         walls.append(time.perf_counter() - start)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
         if done.returncode not in (0, 1):
             raise RuntimeError(f"normrl verify failed: {done.stderr.strip()}")
     check = subprocess.run([sys.executable, "-c", probe, *VERIFY_FILES], cwd=ROOT,
-                           capture_output=True, text=True)
-    return {"wall_s": min(walls), "cpu_s": min(cpus), "walls": walls,
-            "jax_imported": "jax imported: True" in check.stderr}
+                           capture_output=True, text=True, env=env)
+    cache.cleanup()
+    return {"wall_s": float(np.median(walls)), "cpu_s": float(np.median(cpus)), "walls": walls,
+            "best_wall_s": min(walls), "jax_imported": "jax imported: True" in check.stderr}
 
 
 def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) -> dict[str, Any]:
+    import os
+
     steps, rounds = (3000, 3) if quick else (20_000, 5)
     figures: dict[str, Any] = {}
-    details: dict[str, Any] = {}
+    details: dict[str, Any] = {"load_before": os.getloadavg()}
+    log(f"load average {details['load_before'][0]:.1f} on {os.cpu_count()} cores")
     for name in ("taxi", "lake"):
         row = overhead(name, steps, rounds, backends=("numpy", "jax"))
         details[name] = row
@@ -302,13 +320,16 @@ def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) ->
     sizes = (16, 64, 256) if quick else (16, 64, 256, 1024)
     crossover = []
     for num_envs in sizes:
-        row = vector_overhead(num_envs, max(20, vector_steps * 64 // num_envs // 4), 3,
-                              backends=("numpy", "jax"))
+        row = vector_overhead(num_envs, max(20, vector_steps * 64 // num_envs // 4),
+                              3 if quick else 5, backends=("numpy", "jax"))
         crossover.append(row)
-        log(f"NormVectorWrapper, {num_envs} Taxis: NumPy "
+        log(f"NormVectorWrapper, {num_envs} Taxis: raw {row['raw_sub_env_steps_per_s']:,.0f}, "
+            f"wrapped (NumPy) {row['numpy_sub_env_steps_per_s']:,.0f} sub-env steps/s: "
             f"{row['numpy_overhead_us_per_sub_env']:.2f} µs, JAX "
             f"{row['jax_overhead_us_per_sub_env']:.2f} µs per sub-env step")
     at64 = next(r for r in crossover if r["num_envs"] == 64)
+    figures["vector64_raw_steps_per_s"] = at64["raw_sub_env_steps_per_s"]
+    figures["vector64_wrapped_steps_per_s"] = at64["numpy_sub_env_steps_per_s"]
     figures["vector64_overhead_us"] = at64["numpy_overhead_us_per_sub_env"]
     figures["vector64_jax_overhead_us"] = at64["jax_overhead_us_per_sub_env"]
     details["vector"] = crossover
@@ -318,19 +339,24 @@ def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) ->
     except ImportError:
         figures["sb3_skipped"] = 'Stable-Baselines3 is not installed (pip install "normrl[sb3]")'
     else:
-        row = sb3_wrapped(4096 if quick else 20_000, rounds=1 if quick else 2)
+        row = sb3_wrapped(4096 if quick else 20_000, rounds=1 if quick else 3)
         details["sb3"] = row
+        figures["sb3_raw_steps_per_s"] = row["raw_env_steps_per_s"]
+        figures["sb3_wrapped_steps_per_s"] = row["stop_after_violation"]["wrapped_env_steps_per_s"]
         figures["sb3_wrapped_ratio"] = row["stop_after_violation"]["ratio"]
         figures["sb3_restart_ratio"] = row[REWARD]["ratio"]
         log(f"SB3 PPO on Taxi: raw {row['raw_env_steps_per_s']:,.0f} env steps/s; wrapped, "
             + ", ".join(f"{r} {row[r]['wrapped_env_steps_per_s']:,.0f} ({row[r]['ratio']:.1%})"
                         for r in ("stop_after_violation", REWARD)))
-    row = verify_wall(3 if quick else 5)
+    row = verify_wall(3 if quick else 7)
     details["verify"] = row
     figures["verify42_wall_s"] = row["wall_s"]
     figures["verify42_cpu_s"] = row["cpu_s"]
     figures["verify_imports_jax"] = float(row["jax_imported"])
     log(f"normrl verify, 42 steps: {row['wall_s']:.2f} s wall, {row['cpu_s']:.2f} s CPU; JAX "
         f"imported: {row['jax_imported']}")
+    details["load_after"] = os.getloadavg()
+    figures["load_average"] = (details["load_before"][0] + details["load_after"][0]) / 2
+    log(f"load average {details['load_after'][0]:.1f} at the end")
     figures["details"] = details
     return figures
