@@ -11,6 +11,7 @@ the JAX backend it is one jitted call (vmapped in the vector wrapper).
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 from collections.abc import Callable, Hashable, Mapping
@@ -27,6 +28,8 @@ from normrl.setting import Setting, resolve_setting  # noqa: F401 - the adapters
 NO_REWARD = "none"
 BACKENDS = ("numpy", "jax")
 PathLike = str | os.PathLike
+WORD_BITS = 64
+"""A batch frame of up to this many atoms is keyed by one integer."""
 
 
 class LabelingError(TrajectoryError):
@@ -58,6 +61,9 @@ class AtomIndex:
             shape = domain.shape(cls)
             self._classes[cls] = (signature, shape, offset)
             offset += int(np.prod(shape, dtype=np.int64))
+        self._total = offset
+        self._sizes = {cls: int(np.prod(shape)) for cls, (_, shape, _) in self._classes.items()}
+        self._batch_buffers: dict[int, tuple[np.ndarray, dict[str, np.ndarray]]] = {}
         self._atoms: dict[str, dict[tuple, int]] = {cls: {} for cls in domain.classes}
         self._slots: dict[int, tuple[str, int]] = {}
 
@@ -108,29 +114,43 @@ class AtomIndex:
         position = self._atoms[cls].get(atom)
         return self._position(cls, atom) if position is None else position
 
-    def batch_keys(self, arrays: Mapping[str, Any], batch: int) -> list[bytes] | str:
+    def batch_keys(self, arrays: Mapping[str, Any], batch: int) -> list[Hashable] | str:
         """Keys of a batch given as ``class -> bool[batch, *shape]`` (a class left out is all
-        false), one vectorised pass; or what is wrong with it."""
-        columns = []
+        false), one vectorised pass; or what is wrong with it. A frame of at most 64 atoms is
+        keyed by an integer (atom ``j`` is bit ``j``), a larger one by its packed bits."""
+        classes = self._classes
         for cls, values in arrays.items():
-            if cls not in self._classes:
-                return f"unknown class '{cls}'; expected one of {', '.join(self._classes)}"
-            shape = self._classes[cls][1]
-            values = np.asarray(values)
-            if values.shape != (batch, *shape):
-                return (f"class '{cls}' given as an array of shape {values.shape}; a batch of "
-                        f"{batch} frames of '{cls}' is {(batch, *shape)}")
-        for cls, (_, shape, _) in self._classes.items():
-            values = arrays.get(cls)
-            columns.append(np.zeros((batch, int(np.prod(shape))), bool) if values is None
-                           else np.asarray(values, bool).reshape(batch, -1))
-        packed = np.packbits(np.concatenate(columns, axis=1), axis=1)
+            known = classes.get(cls)
+            if known is None:
+                return f"unknown class '{cls}'; expected one of {', '.join(classes)}"
+            shape = known[1]
+            if np.shape(values) != (batch, *shape):
+                return (f"class '{cls}' given as an array of shape {np.shape(values)}; a batch "
+                        f"of {batch} frames of '{cls}' is {(batch, *shape)}")
+        buffers = self._batch_buffers.get(batch)
+        if buffers is None:  # bits padded to whole words, and an all-false block per class
+            width = -(-self._total // WORD_BITS) * WORD_BITS
+            buffers = self._batch_buffers[batch] = (
+                np.zeros((batch, width), bool),
+                {cls: np.zeros((batch, size), bool) for cls, size in self._sizes.items()})
+        bits, absent = buffers
+        np.concatenate([absent[cls] if values is None else np.asarray(values).reshape(batch, -1)
+                        for cls, values in ((c, arrays.get(c)) for c in classes)],
+                       axis=1, out=bits[:, :self._total], casting="unsafe")
+        packed = np.packbits(bits, axis=1, bitorder="little")
+        if self._total <= WORD_BITS:
+            return packed.view(np.uint64).ravel().tolist()
         return packed.view(np.dtype((np.void, packed.shape[1]))).ravel().tolist()
 
-    def _frame_of_bytes(self, key: bytes) -> dict[str, np.ndarray]:
-        total = sum(int(np.prod(shape)) for _, shape, _ in self._classes.values())
-        bits = np.unpackbits(np.frombuffer(key, np.uint8))[:total].astype(bool)
-        return {cls: bits[offset:offset + int(np.prod(shape))].reshape(shape)
+    def _bits(self, key: Hashable) -> np.ndarray:
+        if isinstance(key, int):
+            return ((key >> np.arange(self._total, dtype=np.uint64)) & 1).astype(bool)
+        bits = np.unpackbits(np.frombuffer(key, np.uint8), bitorder="little")
+        return bits[:self._total].astype(bool)
+
+    def _frame_of_bits(self, key: Hashable) -> dict[str, np.ndarray]:
+        bits = self._bits(key)
+        return {cls: bits[offset:offset + self._sizes[cls]].reshape(shape)
                 for cls, (_, shape, offset) in self._classes.items()}
 
     def frames(self, keys: list[Hashable]) -> list[dict[str, np.ndarray]]:
@@ -139,8 +159,8 @@ class AtomIndex:
         return [built[k] if k in built else built.setdefault(k, self.frame(k)) for k in keys]
 
     def frame(self, key: Hashable) -> dict[str, np.ndarray]:
-        if isinstance(key, bytes):
-            return self._frame_of_bytes(key)
+        if isinstance(key, (int, bytes)):
+            return self._frame_of_bits(key)
         frame = self.domain.empty_frame()
         for part in key:
             if isinstance(part, tuple):
@@ -200,10 +220,6 @@ class NormCore:
         else:
             raise ValueError(f"unknown agent '{agent}'; the domain '{self.domain.name}' has "
                              f"{', '.join(self.domain.agents)}")
-        if backend == "numpy":
-            from normrl.semantics.automaton import Automaton
-
-            self.automaton = Automaton(self.advance, self.initial, batch_step=self.advance)
 
     def advance(self, state: tuple, frame: Mapping[str, Any]) -> tuple[tuple, tuple]:
         """One step of monitor and norm reward on the core's backend, written once: with a
@@ -270,9 +286,70 @@ class NormCore:
         return np.eye(3, dtype=np.float32)[ns.astype(np.int64)].reshape(*ns.shape[:-1], -1)
 
     def info(self, ns: np.ndarray, final: np.ndarray, norm_reward: Any) -> dict[str, Any]:
-        return {"ns": ns, "ns_letters": [STATE_LETTERS[s] for s in ns.tolist()],
-                "ns_final": final, "cost": int((ns == VIOLATED).sum()),
+        """The norm entries of a step's ``info``: small, and cheap to deep-copy (SB3's
+        ``DummyVecEnv`` deep-copies every step's infos), so the arrays are :func:`frozen`
+        and the letters one string."""
+        ns = frozen(ns, np.int8)
+        letters = "".join(STATE_LETTERS[s] for s in ns.tolist())
+        return {"ns": ns, "ns_letters": letters,
+                "ns_final": frozen(final, bool), "cost": int((ns == VIOLATED).sum()),
                 "adheres": bool((ns == FULFILLED).all()), "norm_reward": float(norm_reward)}
+
+
+class FrozenArray(np.ndarray):
+    """A read-only array that ``copy.copy`` and ``copy.deepcopy`` return as it is (a
+    writable one, made from it by ``copy()`` or ``astype``, copies as usual); what NumPy
+    computes from it is a plain array."""
+
+    def __copy__(self) -> np.ndarray:
+        return self if not self.flags.writeable else np.ndarray.__copy__(self)
+
+    def __deepcopy__(self, memo: dict) -> np.ndarray:
+        return self if not self.flags.writeable else np.ndarray.__deepcopy__(self, memo)
+
+    def __array_wrap__(self, array: np.ndarray, context: Any = None,
+                       return_scalar: bool = False) -> Any:
+        return array[()] if return_scalar else array.view(np.ndarray)
+
+
+def frozen(values: Any, dtype: Any) -> FrozenArray:
+    """``values`` as a new read-only :class:`FrozenArray` of ``dtype``."""
+    out = np.array(values, dtype).view(FrozenArray)
+    out.flags.writeable = False
+    return out
+
+
+class StepInfo(dict):
+    """A wrapper's ``info``: a plain dict whose deep copy skips what needs no copying, the
+    immutable values (numbers, strings, read-only :class:`FrozenArray`), and deep-copies the
+    rest (the inner environment's entries) as ``copy.deepcopy`` does."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict) -> StepInfo:
+        out = StepInfo()
+        memo[id(self)] = out
+        for key, value in self.items():
+            kind = type(value)
+            if kind in _IMMUTABLE or (kind is FrozenArray and not value.flags.writeable):
+                out[key] = value
+            else:
+                out[copy.deepcopy(key, memo)] = copy.deepcopy(value, memo)
+        return out
+
+
+_IMMUTABLE = frozenset({int, float, bool, str, type(None)})
+
+
+def constants_key(core: NormCore) -> tuple:
+    """What a step of ``core`` depends on besides (state, frame), as a hashable key: the
+    monitor's program, triple masks and reward parameters (two cores with equal keys step
+    alike)."""
+    from normrl.semantics.automaton import leaves
+
+    parts = leaves((core.initial_state.triples, core.params, core.norm_agents, core.role_agents))
+    return (core.monitor.program,
+            tuple((np.asarray(x).tobytes(), np.shape(x), np.asarray(x).dtype.str) for x in parts))
 
 
 def compiled(core: NormCore) -> tuple[Callable, Callable]:
