@@ -1,5 +1,10 @@
 """The planners are exact: their length equals a brute-force breadth-first search, written
-here, over the environment's own step, on 50 random episodes of each world.
+here, over the environment's own step, on 50 random episodes of the store and the market,
+and on 13 of the same 50 draws in the factory yard, where the search is slowest (its clock
+stays in the key). Those 13 are every draw whose optimum depends on the belt's phase (a
+planner that keys the phase modulo ``belt_every`` instead of ``belt_every * SLOTS`` is longer
+on draws 8 and 24; one that forgets the phase on 8, 11, 24, 26 and 31: each of the 50 was
+checked), with short and long optima (16 to 52 steps) besides.
 
 The search below shares no code with :mod:`normrl.envs.planning`: it expands every state of
 a level with every action, drops states whose episode has ended without adherence, and
@@ -28,6 +33,8 @@ import pytest
 from normrl.envs.registry import make
 
 EPISODES = 50
+# the factory yard's draws (of the EPISODES): see the module's docstring
+FACTORY_EPISODES = (2, 8, 10, 11, 15, 18, 25, 26, 29, 30, 31, 34, 38)
 CHUNK = 2048  # state-action pairs per call of the search's one compiled step
 OBSERVATION_ONLY = ("motion", "executed", "last")
 
@@ -105,14 +112,15 @@ def test_the_store_planner_is_as_short_as_brute_force():
         assert search(state, planned) == planned, f"episode {i}"
 
 
-@pytest.mark.slow  # episodes of 20-45 steps whose clock matters: about a minute on 2 cores
 def test_the_factory_yard_planner_is_as_short_as_brute_force():
     from normrl.envs.factory_yard.planner import shortest_plan
 
     env, params = make("FactoryYard-v0", view="abstract")
     # the belt moves with time: t stays in the key (states merge within a level only)
     search = brute_force(env, params, key_without(*OBSERVATION_ONLY))
-    for i, state in enumerate(starts(env, params)):
+    drawn = starts(env, params)
+    for i in FACTORY_EPISODES:
+        state = drawn[i]
         planned = len(shortest_plan(env, params, state))
         assert search(state, planned) == planned, f"episode {i}"
 

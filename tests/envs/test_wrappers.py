@@ -41,14 +41,16 @@ def test_autoreset_starts_a_fresh_stack_and_agents_stack_their_own():
     env, params = make("Market-v0", view="abstract")
     stacked = FrameStackObservation(env, 2)
     keys = jax.random.split(jax.random.key(1), 4)
-    obs, states = jax.vmap(stacked.reset, (0, None))(keys, params)
+    # jitted: one program each (run op by op, the two took some 700 compilations)
+    obs, states = jax.jit(jax.vmap(stacked.reset, (0, None)))(keys, params)
     assert obs.shape == (4, env.num_agents, 2 * env.observation_size)
     # end every episode at once: a state at the time limit truncates on its next step
     inner = states.inner
     ended = states._replace(inner=inner.replace(t=jnp.full_like(inner.t, 10**6)))
     actions = jnp.zeros((4, env.num_agents), jnp.int32)
-    new_obs, new_states, *_ , info = batch_step_autoreset(stacked, jax.random.key(2), ended,
-                                                          actions, params)
+    step = jax.jit(lambda key, states, actions, params: batch_step_autoreset(
+        stacked, key, states, actions, params))
+    new_obs, new_states, *_ , info = step(jax.random.key(2), ended, actions, params)
     half = env.observation_size
     np.testing.assert_array_equal(new_obs[..., :half], new_obs[..., half:])
     assert not np.array_equal(np.asarray(info["final_obs"][..., :half]),
@@ -62,7 +64,7 @@ def test_a_stacked_run_evaluates_with_the_planner_and_records_its_stack():
     assert isinstance(env, FrameStackObservation)
     assert TrainConfig.from_json(config.to_json()).frame_stack == 2
     optimum = planner_optimum(env, params)
-    states = initial_states(env, params, 2)
+    states = jax.jit(lambda params: initial_states(env, params, 2))(params)  # one program
     assert (optimum(states) > 0).all()  # planned on the inner env's states
     from normrl.train.networks import init_actor_critic
 
