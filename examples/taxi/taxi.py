@@ -27,6 +27,7 @@ from normrl.adapters.norm_wrapper import NormWrapper
 HERE = Path(__file__).resolve().parent
 ACTIONS = ("south", "north", "east", "west", "pickup", "dropoff")  # Taxi's action order
 IN_TAXI = 4  # Taxi's passenger location index meaning "in the taxi"
+STATES = 500  # Taxi's state count: 25 cells x 5 passenger locations x 4 destinations
 INSTITUTIONS = {
     "ride": (HERE / "ride.yaml", HERE / "taxi.domain.yaml", HERE / "taxi.grounding.yaml"),
     "store": (HERE.parent.parent / "institutions" / "store-basic.yaml",
@@ -71,14 +72,30 @@ class TaxiLabeler:
 
 
 class BatchTaxiLabeler:
-    """:class:`TaxiLabeler` for a vector env of Taxis, in one vectorised pass: it decodes the
-    batch of observations (Taxi's state indices) with NumPy and returns each class as a bool
-    array ``[num_envs, *shape]``, which :class:`~normrl.adapters.NormVectorWrapper` reads
-    without looking atoms up by name."""
+    """:class:`TaxiLabeler` for a vector env of Taxis, in one vectorised pass over the batch
+    of observations (Taxi's state indices): each class comes back as a bool array
+    ``[num_envs, *shape]``, which :class:`~normrl.adapters.NormVectorWrapper` reads without
+    looking atoms up by name. What depends on the state alone (where the taxi is, whether
+    it carries the passenger) is a table over Taxi's 500 states, built once; ``used``, which
+    also depends on the action and the state before, is a table over (action, carried
+    before, carried now). A step is a few array lookups."""
 
     def __init__(self, num_envs: int, locs: Any = ((0, 0), (0, 4), (4, 0), (4, 3))) -> None:
         self.locs = np.asarray(locs)
-        self.was = np.full(num_envs, IN_TAXI)
+        self.was = np.ones(num_envs, np.intp)  # 1 where the passenger was in the taxi
+        row, col, passenger, dest = self.decode(np.arange(STATES))
+        cell = np.stack([row, col], axis=1)
+        carried = passenger == IN_TAXI
+        at_stand = (self.locs[np.minimum(passenger, 3)] == cell).all(axis=1) & ~carried
+        at_dest = (self.locs[dest] == cell).all(axis=1)
+        self._carried = carried.astype(np.intp)  # an index into the used table
+        self._at = np.stack([carried | at_stand, at_dest], axis=1)[:, None, :]
+        self._carries = np.stack([carried, np.zeros(STATES, bool)], axis=1)[:, None, :]
+        self._active = np.eye(len(ACTIONS), dtype=bool)[:, None, :]
+        # used[action, carried before, carried now]: objects passenger, destination
+        self._used = np.zeros((len(ACTIONS), 2, 2, 1, len(ACTIONS), 2), bool)
+        self._used[ACTIONS.index("pickup"), 0, 1, 0, ACTIONS.index("pickup"), 0] = True
+        self._used[ACTIONS.index("dropoff"), 1, 0, 0, ACTIONS.index("dropoff"), 0] = True
 
     @staticmethod
     def decode(states: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -88,27 +105,15 @@ class BatchTaxiLabeler:
         return states // 5, states % 5, passenger, dest
 
     def reset(self, obs: Any, infos: dict, env: Any, mask: np.ndarray) -> None:
-        self.was[mask] = self.decode(obs)[2][mask]
+        self.was[mask] = self._carried[np.asarray(obs, np.intp)][mask]
 
     def __call__(self, obs: Any, actions: Any, infos: dict, env: Any) -> dict:
-        row, col, passenger, dest = self.decode(obs)
-        actions = np.asarray(actions)
-        cell = np.stack([row, col], axis=1)
-        carried = passenger == IN_TAXI
-        at_stand = (self.locs[np.minimum(passenger, 3)] == cell).all(axis=1) & ~carried
-        at_dest = (self.locs[dest] == cell).all(axis=1)
-        picked = (actions == ACTIONS.index("pickup")) & (self.was != IN_TAXI) & carried
-        dropped = (actions == ACTIONS.index("dropoff")) & (self.was == IN_TAXI) & ~carried
-        self.was = passenger
-        batch = len(actions)
-        active = np.zeros((batch, 1, len(ACTIONS)), bool)
-        active[np.arange(batch), 0, actions] = True
-        used = np.zeros((batch, 1, len(ACTIONS), 2), bool)  # objects: passenger, destination
-        used[:, 0, ACTIONS.index("pickup"), 0] = picked
-        used[:, 0, ACTIONS.index("dropoff"), 0] = dropped
-        at = np.stack([carried | at_stand, at_dest], axis=1)[:, None, :]
-        carries = np.stack([carried, np.zeros(batch, bool)], axis=1)[:, None, :]
-        return {"active": active, "used": used, "at": at, "carries": carries}
+        states, actions = np.asarray(obs, np.intp), np.asarray(actions, np.intp)
+        carried = self._carried[states]
+        used = self._used[actions, self.was, carried]
+        self.was = carried
+        return {"active": self._active[actions], "used": used, "at": self._at[states],
+                "carries": self._carries[states]}
 
 
 class TaxiFeatures(gymnasium.ObservationWrapper, gymnasium.utils.RecordConstructorArgs):

@@ -231,3 +231,16 @@ def test_a_deep_copy_of_info_copies_the_inner_entries_and_shares_the_frozen_ones
     thawed = info["ns"].copy()
     thawed[0] = 1  # a writable copy is an array like any other, and copies as one
     assert copy.deepcopy(thawed) is not thawed
+
+
+def test_wrappers_of_one_setting_share_the_numpy_memo():
+    """Copies of an env in a vector env compute each transition once between them."""
+    first, second = (NormWrapper(Corridor(), *setting_parts(), labeling=label) for _ in range(2))
+    other = NormWrapper(Corridor(), *setting_parts(), labeling=label, reward="none")
+    assert first._automaton is second._automaton
+    assert other._automaton is not first._automaton
+    first.reset(seed=0)
+    first.step(0)
+    second.reset(seed=0)
+    _, _, _, _, info = second.step(0)  # the transition first computed, looked up
+    assert info["ns"].tolist() == first._ns.tolist()

@@ -137,7 +137,9 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         key = core.atoms.key(atoms)
         if key is None:  # not a frame: the one LabelingError, whatever the backend
             key = core.key(self.labeling, atoms, self._t, self.episode)
-        self._node, (ns, gained, ends, norms) = self._advance(key)
+        edges = getattr(self._node, "edges", None)  # NumPy: a transition seen before, looked up
+        edge = edges.get(key) if edges is not None else None
+        self._node, (ns, gained, ends, norms) = self._advance(key) if edge is None else edge
         self._t += 1
         if self.record is not None:
             self._keys.append(key)
