@@ -210,7 +210,7 @@ def test_vmapped_batch_with_sampled_goods_and_autoreset():
 def test_rays_cross_cells_edge_to_edge():
     """Each cell a ray lists shares an edge with the origin or an earlier one: no ray slips
     between two obstacles that touch only at a corner."""
-    from normrl.envs.store.generator import ray_table
+    from normrl.envs.rays import ray_table
 
     offsets, dist, valid = ray_table(12.0)
     for h in range(8):

@@ -43,6 +43,7 @@ class Scene:
 
 @lru_cache(maxsize=8)  # loading the font is most of a frame's cost otherwise
 def _font(size: int):
+    # lazy: keeps the plot extra optional
     from PIL import ImageFont
 
     try:
@@ -53,6 +54,7 @@ def _font(size: int):
 
 def draw(scene: Scene) -> np.ndarray:
     """uint8[H, W, 3]: the world on the left, the norms on the right."""
+    # lazy: keeps the plot extra optional
     from PIL import Image, ImageDraw
 
     h, w = len(scene.rows), len(scene.rows[0])
@@ -94,6 +96,7 @@ def draw(scene: Scene) -> np.ndarray:
 
 def write_gif(frames: Sequence[np.ndarray], path: str, fps: float = 8.0) -> None:
     """An animated GIF (Pillow); the last frame is held a second longer."""
+    # lazy: keeps the plot extra optional
     from PIL import Image
 
     if not frames:

@@ -23,6 +23,7 @@ import numpy as np
 
 from normrl.envs import views
 from normrl.envs.base import Environment, Params, State
+from normrl.envs.rays import ray_table
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution
 
@@ -61,8 +62,6 @@ class LatticeWorld(Environment[State, Params]):
               items: tuple[str, ...]) -> None:
         """The shared part of ``__init__``: ``items`` are the objects that count as items in
         the abstract view."""
-        from normrl.envs.store.generator import ray_table
-
         self.institution, self.domain = institution, domain
         self.view, self.observe_at = views.check_view(view), observe_at
         self._is_item = jnp.asarray([o in items for o in domain.objects])
@@ -171,7 +170,7 @@ def cast_rays(rays: tuple[jax.Array, jax.Array, jax.Array], ray_length: float,
     """``(hit_code int32[R], hit_dist float32[R])``: the first non-floor cell along each ray
     (code 0 and distance 1 when it sees nothing within ``ray_length``).
 
-    ``rays`` = (offsets, dist, valid) from :func:`normrl.envs.store.generator.ray_table`.
+    ``rays`` = (offsets, dist, valid) from :func:`normrl.envs.rays.ray_table`.
     """
     offsets, dist, valid = (a[heading] for a in rays)
     cells = pos + offsets

@@ -62,7 +62,7 @@ class EnvEntry:
 
 def _store(num_items: int | None):
     def world(institution, items, view, observe_at):
-        # JAX loads when an environment is built: the CLI reads ENV_IDS without it
+        # lazy: keeps import normrl.envs free of JAX (the CLI reads ENV_IDS without it)
         from normrl.envs.store.env import StoreEnv
 
         if num_items is not None and items not in (None, num_items):
@@ -74,7 +74,8 @@ def _store(num_items: int | None):
 
 
 def _factory_yard(institution, items, view, observe_at):
-    from normrl.envs.factory_yard.env import FactoryYardEnv  # JAX loads when one is built
+    # lazy: keeps import normrl.envs free of JAX
+    from normrl.envs.factory_yard.env import FactoryYardEnv
 
     if items is not None:
         raise ValueError("FactoryYard-v0 takes no 'items'")
@@ -82,7 +83,8 @@ def _factory_yard(institution, items, view, observe_at):
 
 
 def _market(*args, **kwargs):
-    from normrl.envs.market.env import make_market  # JAX loads when an environment is built
+    # lazy: keeps import normrl.envs free of JAX
+    from normrl.envs.market.env import make_market
 
     return make_market(*args, **kwargs)
 
@@ -113,7 +115,8 @@ def _env(name: str, inst: Institution, items: int | None, view: str,
          observe_at: bool = False) -> Any:
     # environments hold no episode data, so one object per configuration is shared, and with
     # it the functions jitted on it (``env.jit_step``, the planner's expander)
-    from normrl.envs.lattice import world_frame  # JAX loads when an environment is built
+    # lazy: keeps import normrl.envs free of JAX
+    from normrl.envs.lattice import world_frame
     from normrl.functional.core import NormEnv
 
     entry = REGISTRY.get(name)

@@ -45,6 +45,7 @@ import numpy as np
 from normrl.domain import Domain
 from normrl.envs import views
 from normrl.envs.factory_yard.generator import parse, sample_episode
+from normrl.envs.factory_yard.planner import shortest_plan
 from normrl.envs.factory_yard.types import (
     AGENT,
     BACKWARD,
@@ -204,7 +205,6 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
         return nxt, self.one_agent_frame(active, used, at, has, near)
 
     def shortest_plan(self, env, params, state):
-        from normrl.envs.factory_yard.planner import shortest_plan
         return shortest_plan(env, params, state)
 
     def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:

@@ -86,8 +86,9 @@ from normrl.envs.market.types import (
     MarketState,
 )
 from normrl.envs.lattice import DIRECTIONS, RAY_LENGTH, RAYS, default_grounding
+from normrl.envs.rays import ray_table
 from normrl.envs.specs import resolve_grounding, resolve_institution
-from normrl.envs.store.generator import FREE, ray_table
+from normrl.envs.store.generator import FREE
 from normrl.envs.store.types import ITEMS_13
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution

@@ -15,19 +15,17 @@ is left out: its breadth-first search is 8² times wider.
 
 from __future__ import annotations
 
+import jax
 import numpy as np
 
 from normrl.envs.market.env import MarketEnv
 from normrl.envs.market.types import ROBBY, MarketState
 from normrl.envs.planning import Plan
+from normrl.envs.registry import make
 
 
 def buyer_alone_plan(env: MarketEnv, state: MarketState, max_steps: int = 2000) -> Plan:
     """The store planner's optimum for Robby from this market state (an unbatched state)."""
-    import jax
-
-    from normrl.envs.registry import make
-
     goods_row = env.institution.arts.index("Goods")
     goods = env.domain.objects[int(np.argmax(np.asarray(state.masks.target[goods_row])))]
     store, params = make("Store-v0", institution="store-basic", items=env.num_items,

@@ -54,6 +54,7 @@ def scene(env: LatticeWorld, state: MarketState, extra: tuple[str, ...] = ()) ->
 
 def _paint_robot(image: np.ndarray, cell: tuple[int, int], heading: int,
                  rays: list[tuple[float, float]], colour: tuple[int, int, int]) -> np.ndarray:
+    # lazy: keeps the plot extra optional
     from PIL import Image, ImageDraw
 
     picture = Image.fromarray(image)

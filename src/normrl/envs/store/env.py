@@ -63,6 +63,7 @@ from normrl.envs.lattice import (
     default_grounding,
 )
 from normrl.envs.store.generator import FREE, LAYOUTS, Layout, sample_placement
+from normrl.envs.store.planner import shortest_plan
 from normrl.envs.store.types import (
     AGENT,
     BACKWARD,
@@ -125,7 +126,6 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
     def shortest_plan(self, env, params, state):
         """The exact shortest adherent action sequence from ``state`` of the wrapped ``env``
         (:mod:`.planner`)."""
-        from normrl.envs.store.planner import shortest_plan
         return shortest_plan(env, params, state)
 
     def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
