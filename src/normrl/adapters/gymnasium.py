@@ -23,6 +23,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from normrl.envs.registry import ENV_IDS, make
 from normrl.semantics.reference import FULFILLED, VIOLATED
 
 ENTRY = "normrl.adapters.gymnasium"
@@ -48,6 +49,7 @@ class _KeyStream:
     _key: Any
 
     def _next_key(self):
+        # lazy: keeps import normrl free of JAX (it registers these ids)
         import jax
 
         self._key, key = jax.random.split(self._key)
@@ -60,9 +62,8 @@ class GymnasiumEnv(_KeyStream, gymnasium.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 8}
 
     def __init__(self, env_id: str = "Store-v0", render_mode: str | None = None, **kwargs: Any):
+        # lazy: keeps import normrl free of JAX (it registers these ids)
         import jax
-
-        from normrl.envs.registry import make
 
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
@@ -75,6 +76,7 @@ class GymnasiumEnv(_KeyStream, gymnasium.Env):
 
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        # lazy: keeps import normrl free of JAX (it registers these ids)
         import jax
 
         super().reset(seed=seed)
@@ -107,9 +109,8 @@ class GymnasiumVectorEnv(_KeyStream, gymnasium.vector.VectorEnv):
 
     def __init__(self, env_id: str = "Store-v0", num_envs: int = 16,
                  render_mode: str | None = None, reset_ratio: int = 1, **kwargs: Any):
+        # lazy: keeps import normrl free of JAX (it registers these ids)
         import jax
-
-        from normrl.envs.registry import make
 
         self.env, self.params = make(env_id, **kwargs)
         self.num_envs, self.render_mode, self.reset_ratio = num_envs, render_mode, reset_ratio
@@ -122,6 +123,7 @@ class GymnasiumVectorEnv(_KeyStream, gymnasium.vector.VectorEnv):
 
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        # lazy: keeps import normrl free of JAX (it registers these ids)
         import jax
 
         if seed is not None:
@@ -131,6 +133,7 @@ class GymnasiumVectorEnv(_KeyStream, gymnasium.vector.VectorEnv):
         return np.asarray(obs), _reset_info(np.asarray(self._state.ns))
 
     def step(self, actions):
+        # lazy: keeps import normrl free of JAX (it registers these ids)
         import jax.numpy as jnp
 
         obs, self._state, reward, terminated, truncated, info = self.env.jit_batch_step(
@@ -144,6 +147,7 @@ class GymnasiumVectorEnv(_KeyStream, gymnasium.vector.VectorEnv):
     def render(self):
         if self.render_mode != "rgb_array" or self._state is None:
             return None
+        # lazy: keeps import normrl free of JAX (it registers these ids)
         import jax
 
         return self.env.render(jax.tree_util.tree_map(lambda x: x[0], self._state))
@@ -151,8 +155,6 @@ class GymnasiumVectorEnv(_KeyStream, gymnasium.vector.VectorEnv):
 
 def register_envs() -> None:
     """Register ``normrl/Store-v0``, ``normrl/Store3-v0``, ``normrl/FactoryYard-v0``."""
-    from normrl.envs.registry import ENV_IDS
-
     for env_id in ENV_IDS:
         name = f"normrl/{env_id}"
         if name in gymnasium.registry:
@@ -161,17 +163,3 @@ def register_envs() -> None:
                            vector_entry_point=f"{ENTRY}:GymnasiumVectorEnv",
                            kwargs={"env_id": env_id}, max_episode_steps=None,
                            disable_env_checker=True)
-
-
-def __getattr__(name: str) -> Any:
-    # NormWrapper (norms for any Gymnasium env) lives in norm_wrapper.py; exported here too, on
-    # first use, so that this module stays the one place for everything Gymnasium
-    if name in ("NormWrapper", "LabelingError"):
-        from normrl.adapters import norm_wrapper
-
-        return getattr(norm_wrapper, name)
-    if name == "NormVectorWrapper":
-        from normrl.adapters.norm_vector_wrapper import NormVectorWrapper
-
-        return NormVectorWrapper
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -20,6 +20,9 @@ import numpy as np
 
 from normrl.domain import ENTITY_KINDS, Domain
 from normrl.errors import TrajectoryError
+from normrl.monitor import Monitor, MonitorState, step_state
+from normrl.rewards import FAMILIES, RewardParams, norm_reward, reward_init
+from normrl.semantics.automaton import Automaton
 from normrl.semantics.reference import FULFILLED, STATE_LETTERS, VIOLATED
 from normrl.semantics.timeline import frame_from_atoms
 from normrl.setting import Setting, resolve_setting  # noqa: F401 - the adapters import it from here
@@ -159,9 +162,6 @@ class NormCore:
     def __init__(self, setting: Setting, reward: str, agent: str | None,
                  terminate_on_adherence: bool | None, terminate_on_violation: bool | None,
                  reward_params: Any = None, backend: str = "numpy"):
-        from normrl.rewards import FAMILIES, RewardParams, reward_init
-        from normrl.monitor import Monitor
-
         if reward != NO_REWARD and reward not in FAMILIES:
             raise ValueError(f"unknown reward family '{reward}'; expected one of "
                              f"{', '.join(FAMILIES)} or '{NO_REWARD}' (monitor only)")
@@ -201,16 +201,11 @@ class NormCore:
             raise ValueError(f"unknown agent '{agent}'; the domain '{self.domain.name}' has "
                              f"{', '.join(self.domain.agents)}")
         if backend == "numpy":
-            from normrl.semantics.automaton import Automaton
-
             self.automaton = Automaton(self.advance, self.initial, batch_step=self.advance)
 
     def advance(self, state: tuple, frame: Mapping[str, Any]) -> tuple[tuple, tuple]:
         """One step of monitor and norm reward on the core's backend, written once: with a
         leading batch axis on ``state`` and ``frame`` it steps a batch (NumPy)."""
-        from normrl.rewards import norm_reward
-        from normrl.monitor import MonitorState, step_state
-
         summaries, ns, final, carry = state
         after, ns_after, final_after = step_state(
             self.monitor.program, MonitorState(self.initial_state.triples, summaries, ns, final),
@@ -280,6 +275,7 @@ def compiled(core: NormCore) -> tuple[Callable, Callable]:
     (triple masks, reward parameters) baked in rather than passed, since each argument leaf
     costs dispatch time on every step; the cache makes the copies of an environment in a
     vector env compile once. Returns one array (ns, final, reward) instead of three."""
+    # lazy: the NumPy backend runs without JAX
     import jax
     import jax.numpy as jnp
 

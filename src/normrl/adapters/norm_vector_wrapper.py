@@ -20,7 +20,7 @@ from normrl.adapters.norm_core import (
     resolve_setting,
 )
 from normrl.adapters.norm_spaces import norm_observation_space, with_norms
-from normrl.semantics.automaton import stack_trees
+from normrl.semantics.automaton import Automaton, stack_trees
 from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.semantics.timeline import write_trajectory
 from normrl.setting import Setting
@@ -87,11 +87,10 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
                 self.single_observation_space, self.num_envs)
         n = self.num_envs
         if backend == "numpy":
-            from normrl.semantics.automaton import Automaton
-
             self._automaton = Automaton(core.advance, core.initial, batch_step=core.advance,
                                         finish=self._finish)
         else:
+            # lazy: the NumPy backend runs without JAX
             import jax
             import jax.numpy as jnp
 
@@ -139,6 +138,7 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
         elif mask.all() or self._state is None:
             self._state = self._initial
         else:
+            # lazy: the NumPy backend runs without JAX
             import jax
             import jax.numpy as jnp
 

@@ -38,6 +38,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from normrl.adapters.action_masks import predicted_action_masks
 from normrl.adapters.norm_core import (
     NO_REWARD,
     LabelingError,
@@ -48,6 +49,7 @@ from normrl.adapters.norm_core import (
 )
 from normrl.adapters.norm_spaces import NORMS_KEY, norm_observation_space, with_norms  # noqa: F401
 from normrl.errors import NormrlError
+from normrl.semantics.automaton import Automaton
 from normrl.semantics.timeline import write_trajectory
 from normrl.setting import Setting
 
@@ -92,8 +94,6 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         self._keys: list[Any] = []
         self._node: Any = None  # NumPy: the automaton's node; JAX: the state on the device
         if backend == "numpy":
-            from normrl.semantics.automaton import Automaton
-
             self._automaton = Automaton(self._advance_numpy, core.initial)
         else:
             self._advance_jax = compiled(core)[0]
@@ -175,8 +175,6 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     def action_masks(self) -> np.ndarray:
         """The actions after which, by ``predict``, no norm would be violated (sb3-contrib's
         MaskablePPO calls this); see :mod:`normrl.adapters.action_masks`."""
-        from normrl.adapters.action_masks import predicted_action_masks
-
         return predicted_action_masks(self)
 
     def record_path(self, episode: int) -> Path:
@@ -206,12 +204,3 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
 
 __all__ = ["LabelingError", "NormCore", "NormWrapper", "NormrlError", "norm_observation_space",
            "resolve_setting", "with_norms"]
-
-
-def __getattr__(name: str) -> Any:
-    # the vector wrapper has its own module; importing it from here keeps working
-    if name in ("NormVectorWrapper", "BatchLabeling"):
-        from normrl.adapters import norm_vector_wrapper
-
-        return getattr(norm_vector_wrapper, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -19,16 +19,17 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from normrl.envs.market.env import ENV_ID, make_market
 from normrl.semantics.reference import FULFILLED, VIOLATED
 
 
 def _make(env_id: str, **kwargs: Any):
-    from normrl.envs.market.env import ENV_ID, make_market
-
     if env_id.removeprefix("normrl/") != ENV_ID:
         # the single-agent worlds are gymnasium environments (normrl.adapters.gymnasium)
         raise ValueError(f"'{env_id}' is not a multi-agent environment; expected {ENV_ID}")
@@ -43,8 +44,6 @@ class NormParallelEnv(ParallelEnv):
 
     def __init__(self, env_id: str = "Market-v0", render_mode: str | None = None,
                  **kwargs: Any):
-        import jax
-
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', not {render_mode!r}")
         self.env, self.params = _make(env_id, **kwargs)
@@ -68,8 +67,6 @@ class NormParallelEnv(ParallelEnv):
         return self.action_spaces[agent]
 
     def _next_key(self):
-        import jax
-
         self._key, key = jax.random.split(self._key)
         return key
 
@@ -82,8 +79,6 @@ class NormParallelEnv(ParallelEnv):
         return {a: dict(shared) for a in self.agents}
 
     def reset(self, seed: int | None = None, options: dict | None = None):
-        import jax
-
         if seed is not None:
             self._key = jax.random.key(seed)
         obs, self._state = self.env.jit_reset(self._next_key(), self.params)
@@ -91,8 +86,6 @@ class NormParallelEnv(ParallelEnv):
         return self._split(obs), self._infos(np.asarray(self._state.ns))
 
     def step(self, actions: dict[str, Any]):
-        import jax.numpy as jnp
-
         if self._state is None or not self.agents:
             raise RuntimeError("call reset() before step()")
         joint = jnp.asarray([int(actions[a]) for a in self.possible_agents], jnp.int32)

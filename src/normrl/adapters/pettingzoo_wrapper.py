@@ -24,6 +24,7 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from normrl.adapters.norm_core import NO_REWARD, NormCore, compiled, resolve_setting
+from normrl.semantics.automaton import Automaton
 from normrl.setting import Setting
 
 
@@ -51,8 +52,6 @@ class NormParallelWrapper(BaseParallelWrapper):
         self.labeling = labeling
         self.episode, self._t, self._node = -1, 0, None
         if backend == "numpy":
-            from normrl.semantics.automaton import Automaton
-
             self._automaton = Automaton(self._advance_numpy, core.initial)
         else:
             self._advance_jax = compiled(core)[0]

@@ -15,6 +15,7 @@ Ray is an optional extra (``pip install "normrl[rllib]"``); nothing is imported 
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -29,11 +30,13 @@ _INSTALL = 'RLlib training needs Ray with RLlib: pip install "normrl[rllib]"'
 
 def _require_ray() -> None:
     try:
+        # lazy: keeps the rllib extra optional
         import ray
         import ray.rllib  # noqa: F401
     except ImportError as error:
         raise ImportError(_INSTALL) from error
     try:
+        # lazy: keeps the sb3 extra optional
         import torch  # noqa: F401
     except ImportError as error:
         # ray[rllib] does not require a framework, and a plain "torch" requirement would pull
@@ -43,8 +46,10 @@ def _require_ray() -> None:
 
 
 def _make_env(env_config: Mapping[str, Any]):
+    # lazy: keeps the rllib extra optional
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
+    # lazy: keeps the gym and pettingzoo extras optional
     from normrl.adapters.pettingzoo import parallel_env
 
     # env_config is an EnvContext on the runners; only its items are make_market's kwargs
@@ -54,6 +59,7 @@ def _make_env(env_config: Mapping[str, Any]):
 def register_market(name: str = ENV_NAME) -> str:
     """Register the market (a ``ParallelPettingZooEnv``) as an RLlib environment; its name."""
     _require_ray()
+    # lazy: keeps the rllib extra optional
     from ray.tune.registry import register_env
 
     register_env(name, _make_env)
@@ -87,11 +93,13 @@ def market_ppo_config(*, seed: int = 0, env_config: Mapping[str, Any] | None = N
     CPU); on a cluster raise it, each runner being a Ray actor with one CPU.
     """
     _require_ray()
+    # lazy: keeps the rllib extra optional
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
+    # lazy: keeps the gym and pettingzoo extras optional
     from normrl.adapters.pettingzoo import parallel_env
 
     env_config = dict(env_config or {})
@@ -140,9 +148,8 @@ def train_market(iterations: int, seed: int = 0, *, address: str | None = None,
     at ``address``, and shut down afterwards if this call started it. ``config`` goes to
     :func:`market_ppo_config`.
     """
-    import time
-
     _require_ray()
+    # lazy: keeps the rllib extra optional
     import ray
 
     started = not ray.is_initialized()
