@@ -22,6 +22,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from normrl.bench.pinned import run_pinned
+from normrl.bench.wrappers import wrappers_section
+
 SECTIONS = ("monitor", "env", "train", "wrappers", "sb3")
 
 
@@ -58,8 +61,8 @@ QUICK = BenchSizes(monitor_envs=1024, monitor_steps=500, repeats=3, cost_envs=10
 
 
 def _monitor(sizes: BenchSizes, log) -> dict[str, Any]:
+    # lazy: the normrl command starts without JAX
     from normrl.bench.monitor import throughput, versus_reelay
-    from normrl.bench.pinned import run_pinned
 
     batch = throughput(sizes.monitor_envs, sizes.monitor_steps, sizes.repeats, log=log)
     cost = run_pinned("normrl.bench.cost:cost_vs_length",
@@ -82,24 +85,25 @@ def _monitor(sizes: BenchSizes, log) -> dict[str, Any]:
 
 
 def _env(sizes: BenchSizes, log) -> dict[str, Any]:
+    # lazy: the normrl command starts without JAX
     from normrl.bench.envs import env_section
 
     return env_section(sizes.env_envs, sizes.env_steps, min(3, sizes.repeats), log=log)
 
 
 def _train(sizes: BenchSizes, log) -> dict[str, Any]:
+    # lazy: the normrl command starts without JAX
     from normrl.bench.train import train_section
 
     return train_section(sizes.quick, log=log)
 
 
 def _wrappers(sizes: BenchSizes, log) -> dict[str, Any]:
-    from normrl.bench.wrappers import wrappers_section
-
     return wrappers_section(sizes.quick, log=log)
 
 
 def _sb3(sizes: BenchSizes, log) -> dict[str, Any]:
+    # lazy: the normrl command starts without JAX
     from normrl.bench.sb3 import sb3_section
 
     return sb3_section(sizes.quick, log=log)
@@ -113,6 +117,7 @@ def run_bench(sizes: BenchSizes = FULL, sections: Sequence[str] = SECTIONS,
               log: Callable[[str], None] = print) -> dict[str, Any]:
     """The figures of ``sections``, in order, with the machine and each section's wall time.
     A section that fails records its error and the others still run."""
+    # lazy: the normrl command starts without JAX
     from normrl.bench.common import describe_machine, machine
 
     unknown = [s for s in sections if s not in _RUNNERS]

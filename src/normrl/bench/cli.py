@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from typing import Any, Literal, NamedTuple
 
+from normrl._io import write_json_atomic
+from normrl import bench as sections
 from normrl.errors import EXIT_INTERNAL_ERROR, NormrlError
 
 
@@ -73,8 +75,6 @@ _ROWS = (
 
 
 def add_bench_parser(subparsers) -> None:
-    from normrl.bench import SECTIONS
-
     bench = subparsers.add_parser(
         "bench", help="measure normrl's speed on this machine, side by side with its peers",
         description="Every performance figure in one run: the monitor (norm updates/s, cost "
@@ -85,8 +85,8 @@ def add_bench_parser(subparsers) -> None:
     bench.add_argument("--quick", action="store_true",
                        help="small sizes: a smoke run in under two minutes")
     bench.add_argument("--json", metavar="FILE", help="also write every figure to FILE (JSON)")
-    bench.add_argument("--only", nargs="+", choices=SECTIONS, metavar="SECTION",
-                       help=f"run only these sections (of {', '.join(SECTIONS)})")
+    bench.add_argument("--only", nargs="+", choices=sections.SECTIONS, metavar="SECTION",
+                       help=f"run only these sections (of {', '.join(sections.SECTIONS)})")
     bench.add_argument("--plot", metavar="PNG",
                        help="draw the monitor's cost per step against T beside the reference's")
     bench.set_defaults(handler=_bench)
@@ -131,16 +131,14 @@ def format_table(figures: dict[str, Any]) -> str:
 
 
 def _bench(args) -> int:
-    from normrl._io import write_json_atomic
-    from normrl.bench import FULL, QUICK, SECTIONS, run_bench
-
-    sizes = QUICK if args.quick else FULL
+    sizes = sections.QUICK if args.quick else sections.FULL
     log = lambda line: print(line, file=sys.stderr, flush=True)
-    figures = run_bench(sizes, args.only or SECTIONS, log=log)
+    figures = sections.run_bench(sizes, args.only or sections.SECTIONS, log=log)
     if args.plot:
         cost = figures.get("monitor", {}).get("details", {}).get("cost")
         if not cost:
             raise NormrlError("--plot needs the monitor section (drop --only or add monitor)")
+        # lazy: the normrl command starts without JAX
         from normrl.bench.cost import plot_cost
 
         if plot_cost(args.plot, cost["rows"], cost["envs"]) is None:

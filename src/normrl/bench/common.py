@@ -12,7 +12,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+
+from normrl import load_setting
+from normrl.grounding import GroundingMasks
+from normrl.semantics.reference import GroundedTriple
+from normrl.semantics.timeline import frame_from_atoms
 
 _INSTITUTIONS = Path(__file__).resolve().parents[1] / "institutions"
 STORE_FILES = ("store.yaml", "store-3.domain.yaml", "store-3.grounding.yaml")
@@ -20,17 +27,11 @@ STORE_FILES = ("store.yaml", "store-3.domain.yaml", "store-3.grounding.yaml")
 
 def store_setting():
     """The 5-norm Store institution grounded into the 3-item store (the package's files)."""
-    from normrl import load_setting
-
     return load_setting(*(_INSTITUTIONS / name for name in STORE_FILES))
 
 
 def battery_and_drill_masks(setting, batch: int):
     """Grounding masks for a batch: the first half with Goods=battery, the second Goods=drill."""
-    import jax.numpy as jnp
-
-    from normrl.grounding import GroundingMasks
-
     battery = setting.masks
     drill = setting.regrounded(setting.grounding.replace(arts={"Goods": "drill"})).masks
     half = batch // 2
@@ -42,9 +43,6 @@ def battery_and_drill_masks(setting, batch: int):
 def random_frames(key, steps: int, batch: int, agents: int, behaviors: int, objects: int):
     """Random frames ``class -> bool[steps, batch, ...]`` generated on the device: each agent
     performs one behavior per step, which uses one random object; ``at`` is random."""
-    import jax
-    import jax.numpy as jnp
-
     @jax.jit
     def generate(key):
         k_beh, k_obj, k_at = jax.random.split(key, 3)
@@ -134,8 +132,6 @@ class StoreWalk:
 
 def store_walk_frames(setting, steps: int, seed: int = 0) -> list[dict[str, np.ndarray]]:
     """:class:`StoreWalk` as a list of frames (class -> bool array), for the reference."""
-    from normrl.semantics.timeline import frame_from_atoms
-
     return [frame_from_atoms(setting.domain, r) for r in StoreWalk(seed).records(steps)]
 
 
@@ -167,8 +163,6 @@ def machine() -> dict[str, Any]:
                             "python": platform.python_version(), "numpy": np.__version__,
                             "date": datetime.date.today().isoformat()}
     try:
-        import jax
-
         info["jax"] = jax.__version__
         info["device"] = info["backend"] = jax.default_backend()
     except ImportError:
@@ -186,8 +180,6 @@ def describe_machine(info: dict[str, Any]) -> str:
 def reference_norms(monitor, masks) -> list:
     """The institution's norms as :func:`~normrl.semantics.reference.evaluate_prefixes` takes
     them, read off one environment's grounding masks (numpy arrays)."""
-    from normrl.semantics.reference import GroundedTriple
-
     role, act, target = (np.asarray(m) for m in masks)
     norms = []
     for norm, index in zip(monitor.institution.norms, monitor.index):

@@ -34,9 +34,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from normrl.bench import common
+from normrl.monitor import Monitor
+from normrl.semantics.reference import Prefix, evaluate_prefixes, norm_state
 
 MAX_RATIO = 1.1
 CHECKED_STEPS = 100  # the reference re-reads the prefix: keep its side of the check short
@@ -45,12 +49,6 @@ CHECKED_STEPS = 100  # the reference re-reads the prefix: keep its side of the c
 def cost_vs_length(envs: int = 4096, lengths: Sequence[int] = (10, 50, 200, 1000, 2000),
                    rounds: int = 11, pool: int = 16,
                    log: Callable[[str], None] = print) -> dict[str, Any]:
-    import jax
-    import jax.numpy as jnp
-
-    from normrl.monitor import Monitor
-    from normrl.semantics.reference import Prefix, evaluate_prefixes, norm_state
-
     lengths = sorted(lengths)
     setting = common.store_setting()
     domain = setting.domain
@@ -151,8 +149,6 @@ def _batch_agrees(monitor, compiled, masks, frames, traced, pool: int, envs: int
     """The timed program's final norm states after each call of at most CHECKED_STEPS steps
     equal the reference's on the same frames, for the first (battery) and last (drill)
     environment."""
-    from normrl.semantics.reference import Prefix, norm_state
-
     counts = [n for n in traced if 0 < n <= CHECKED_STEPS]
     finals = {n: np.asarray(compiled(masks, frames, traced[n])[0]) for n in counts}
     host = {cls: np.asarray(values) for cls, values in frames.items()}
@@ -171,9 +167,11 @@ def plot_cost(path: str | Path, rows: list[dict], envs: int) -> str | None:
     """The monitor's cost per env-step and the reference's per step against T (log-log);
     ``None`` when matplotlib is not installed."""
     try:
+        # lazy: keeps the plot extra optional
         import matplotlib
 
         matplotlib.use("Agg")
+        # lazy: keeps the plot extra optional
         import matplotlib.pyplot as plt
     except ImportError:
         print("matplotlib is not importable: no plot", file=sys.stderr)

@@ -16,9 +16,20 @@ before/after comparison of a change to the environments.
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
+
+import jax
+
+from normrl.bench.plain import wrapped
+from normrl.envs.base import batch_step_autoreset
+from normrl.envs.registry import make
 
 # (key in the JSON, environment id, make() keywords)
 SETUPS = (("store", "Store-v0", {}), ("store3", "Store3-v0", {}),
@@ -29,10 +40,6 @@ WRAPPED_WORLDS = SETUPS[:3]
 def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                reset_ratio: int = 1, agents: int = 1) -> dict[str, Any]:
     """Steps/s of any functional environment at ``num_envs``, random actions, auto-reset."""
-    import jax
-
-    from normrl.envs.base import batch_step_autoreset
-
     action_shape = (num_envs, agents) if agents > 1 else (num_envs,)
 
     @jax.jit
@@ -64,8 +71,6 @@ def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int
 
 def env_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                    reset_ratio: int = 1, **make_kwargs) -> dict[str, Any]:
-    from normrl.envs.registry import make
-
     env, params = make(env_id, **make_kwargs)
     agents = int(getattr(env, "num_agents", 1))
     return {"env": env_id, **throughput(env, params, num_envs, steps, repeats, reset_ratio,
@@ -75,8 +80,6 @@ def env_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats:
 def world_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                      **make_kwargs) -> dict[str, Any]:
     """The label-emitting world of ``env_id`` alone, without the norm wrapper."""
-    from normrl.envs.registry import make
-
     env, params = make(env_id, **make_kwargs)
     return {"env": env_id, **throughput(env.env, params.inner, num_envs, steps, repeats)}
 
@@ -84,8 +87,6 @@ def world_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeat
 def plain_versus_wrapped(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                          rounds: int = 3) -> dict[str, Any]:
     """Cart-pole raw and wrapped with a 3-norm institution, interleaved, best of each."""
-    from normrl.bench.plain import wrapped
-
     raw, raw_params, env, params = wrapped()
     best = {"raw": 0.0, "wrapped": 0.0}
     for _ in range(rounds):
@@ -129,11 +130,6 @@ def env_section(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
 
 def _child(src: str, env_id: str, num_envs: int, steps: int, repeats: int) -> float:
     """Steps/s of ``env_id`` measured in a child process that imports normrl from ``src``."""
-    import json
-    import os
-    import subprocess
-    import sys
-
     code = ("import json, sys; from normrl.bench.envs import env_throughput; "
             f"print(json.dumps(env_throughput({env_id!r}, {num_envs}, {steps}, {repeats})))")
     env = dict(os.environ, PYTHONPATH=src)
@@ -146,8 +142,6 @@ def before_after(before_src: str, num_envs: int = 4096, steps: int = 200, repeat
                  rounds: int = 2, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Each lattice world of this checkout and of ``before_src``, alternating, best of
     ``rounds`` child processes each: ``{key: {before, after, ratio}}``."""
-    from pathlib import Path
-
     after_src = str(Path(__file__).resolve().parents[2])
     figures: dict[str, Any] = {}
     for key, env_id, _ in WRAPPED_WORLDS:

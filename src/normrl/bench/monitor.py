@@ -7,9 +7,16 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from normrl.bench import common
+from normrl.grounding import Grounding
+from normrl.institution import parse_institution
+from normrl.monitor import Monitor
+from normrl.semantics.reference import VIOLATED, evaluate_prefixes
+from normrl.setting import Setting
 from normrl.train.devices import even_mesh, mesh_size, shard_axis
 
 THROUGHPUT_TARGET = 20e6  # norm-updates per second, the monitor's speed target
@@ -24,11 +31,6 @@ def throughput(envs: int = 4096, steps: int = 2000, repeats: int = 7,
     ``rollout`` (``scan`` of ``vmap(monitor.step)``, as an RL rollout runs it) and
     ``vmap(run)``. With several JAX devices the batch is sharded over them. Both layouts are
     checked equal, and two environments equal to the reference on their first 64 steps."""
-    import jax
-
-    from normrl.monitor import Monitor
-    from normrl.semantics.reference import evaluate_prefixes
-
     setting = common.store_setting()
     domain = setting.domain
     monitor = Monitor(setting.institution)
@@ -116,17 +118,10 @@ def versus_reelay(steps: int = 200_000, envs: int = 4096, batch_steps: int = 200
     (``single trace``) and the walk's first ``batch_steps`` steps in ``envs`` environments at
     once (``batched``, as in RL training). Verdicts are checked equal at every step."""
     try:
+        # lazy: keeps the bench extra optional
         from reelay import discrete_timed_monitor
     except ImportError:
         return {"skipped": 'reelay is not installed (pip install "normrl[bench]")'}
-    import jax
-    import jax.numpy as jnp
-
-    from normrl.grounding import Grounding
-    from normrl.institution import parse_institution
-    from normrl.monitor import Monitor
-    from normrl.semantics.reference import VIOLATED
-    from normrl.setting import Setting
 
     store = common.store_setting()
     setting = Setting(parse_institution(_BEFORE_ONLY), store.domain,

@@ -1,8 +1,8 @@
 """Run one benchmark function in a child process pinned to one core.
 
 Pinning has to happen before JAX starts its threads, and only a new process gets a fresh
-thread pool, so the child is a new interpreter, ``python -m normrl.bench.pinned CORE
-MODULE:FUNCTION KWARGS_JSON OUT_JSON``, that pins itself before it imports anything else (a
+thread pool, so the child is a new interpreter running :func:`main` with ``CORE
+MODULE:FUNCTION KWARGS_JSON OUT_JSON``, that pins itself before it imports JAX (a
 ``preexec_fn`` would run Python between fork and exec of a multithreaded parent). The
 function's figures come back as JSON: kwargs and figures are plain data, nothing is
 unpickled."""
@@ -21,6 +21,9 @@ from typing import Any
 from normrl._io import write_json_atomic
 from normrl.train.devices import FLAG
 
+# ``-m normrl.bench.pinned`` would run this module a second time: its package imports it
+CHILD = "import sys; from normrl.bench.pinned import main; sys.exit(main(sys.argv[1:]))"
+
 
 def run_pinned(target: str, kwargs: dict[str, Any], pin: bool = True,
                timeout: float = 900) -> dict[str, Any]:
@@ -32,9 +35,8 @@ def run_pinned(target: str, kwargs: dict[str, Any], pin: bool = True,
             f for f in environ.get("XLA_FLAGS", "").split() if not f.startswith(FLAG))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "figures.json"
-        subprocess.run([sys.executable, "-m", "normrl.bench.pinned", str(core), target,
-                        json.dumps(kwargs), str(out)], check=True, timeout=timeout,
-                       env=environ)
+        subprocess.run([sys.executable, "-c", CHILD, str(core), target, json.dumps(kwargs),
+                        str(out)], check=True, timeout=timeout, env=environ)
         figures = json.loads(out.read_text())
     figures["pinned_core"] = core if core >= 0 else None
     return figures

@@ -13,6 +13,11 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from normrl.domain import parse_domain
+from normrl.functional.core import wrap
+from normrl.grounding import parse_grounding
+from normrl.institution import parse_institution
+
 INSTITUTION = """
 institution: Steady
 roles: [Pilot]
@@ -108,11 +113,6 @@ def labels(state, action, next_state, info):
 
 def wrapped(reward: str = "adherence"):
     """``(raw env, raw params, wrapped env, wrapped params)``."""
-    from normrl.domain import parse_domain
-    from normrl.functional.core import wrap
-    from normrl.grounding import parse_grounding
-    from normrl.institution import parse_institution
-
     env = wrap(CartPole(), parse_institution(INSTITUTION), parse_domain(DOMAIN),
                parse_grounding(GROUNDING), labeling=labels, reward=reward)
     raw = CartPole()

@@ -12,6 +12,9 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from normrl.bench.train import fast_updates, preset_throughput
+from normrl.train.config import TrainConfig, with_preset
+
 RATIO_TARGET = 30.0
 ENV = "Store3-v0"
 
@@ -19,12 +22,13 @@ ENV = "Store3-v0"
 def _sb3_model(num_envs: int, n_steps: int, seed: int):
     """SB3 PPO with the fast preset's network, epochs and PPO constants on ``num_envs``
     :class:`~normrl.adapters.gymnasium.GymnasiumEnv` copies of :data:`ENV` in a DummyVecEnv."""
+    # lazy: keeps the sb3 extra optional
     import torch
     from stable_baselines3 import PPO as SB3PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
+    # lazy: keeps the gym extra optional
     from normrl.adapters.gymnasium import GymnasiumEnv
-    from normrl.train.config import TrainConfig, with_preset
 
     config = with_preset(TrainConfig(env=ENV, preset="fast"), {"env"})
     torch.set_num_threads(1)  # a 2x64 network gains nothing from a thread pool
@@ -56,12 +60,12 @@ def sb3_ppo(steps: int, num_envs: int = 16, n_steps: int = 64) -> dict[str, Any]
 
 def sb3_section(quick: bool = False, log: Callable[[str], None] = print) -> dict[str, Any]:
     try:
+        # lazy: keeps the sb3 extra optional
         import stable_baselines3  # noqa: F401
         import torch  # noqa: F401
     except ImportError:
         return {"skipped": 'Stable-Baselines3 is not installed (pip install "normrl[sb3]", '
                            'with the CPU build of torch)'}
-    from normrl.bench.train import fast_updates, preset_throughput
 
     ours = preset_throughput("fast", ENV, chunks=1 if quick else 2,
                              updates_per_chunk=fast_updates(quick))
@@ -82,6 +86,7 @@ def sb3_steps_to_adherence(max_steps: int = 500_000, threshold: float = 0.9, see
     episodes that ended in the last ``window`` rollouts (``window x num_envs x n_steps`` env
     steps, 8192 by default: the span of one row of normrl's fast-preset metrics) reaches
     ``threshold`` over at least ``num_envs`` episodes, or ``max_steps`` run out."""
+    # lazy: keeps the sb3 extra optional
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Adherence(BaseCallback):

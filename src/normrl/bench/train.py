@@ -7,6 +7,16 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import jax
+import jax.numpy as jnp
+
+from normrl.train import ppo
+from normrl.train.config import TrainConfig, with_preset
+from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
+from normrl.train.ippo import IPPO
+from normrl.train.networks import flops_per_forward
+from normrl.train.run import make_env, trainer_for
+
 PAPER_TARGET, FAST_TARGET = 40_000, 300_000  # env steps/s, the presets' speed targets
 EXP5_SETTING = {"institution": "market", "view": "abstract", "reward": "transitions"}
 
@@ -16,9 +26,6 @@ def matmul_gflops(size: int = 1024, repeats: int = 20, rounds: int = 5,
     """The GFLOP/s of a square matmul (``dtype`` operands, f32 sums), as jitted JAX runs it on
     this machine: the best of ``rounds`` (a ceiling; on a shared machine single rounds varied
     by 2x)."""
-    import jax
-    import jax.numpy as jnp
-
     a = jnp.ones((size, size), dtype)
     f = jax.jit(lambda x: jnp.dot(x, x, preferred_element_type=jnp.float32))
     f(a).block_until_ready()
@@ -38,34 +45,24 @@ def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
     ``normrl train`` runs them (split over the CPU devices, see :mod:`normrl.train.devices`):
     the first chunk of updates compiles, the next ``chunks`` are timed one by one (the
     figure: the best), counting the env steps of every trial."""
-    import jax
-
-    from normrl.train.config import TrainConfig, with_preset
-    from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
-    from normrl.train.networks import flops_per_forward
-    from normrl.train.ppo import init_vmapped, train_chunk_vmapped
-    from normrl.train.run import make_env, trainer_for
-
     given = {"env": env_id, "preset": preset, "seeds": seeds, **overrides}
     config = with_preset(TrainConfig(**given), set(given) - {"preset"}).resolved()
     env, env_params = make_env(config)
     if multi_agent:
-        from normrl.train.ippo import IPPO
-
         trainer = IPPO(config, env, env_params, reset_ratio=config.reset_ratio)
     else:  # the same program as normrl train's, compiled once per process
         trainer = trainer_for(config)
     mesh = seed_mesh(seeds)
-    runners = shard_over_seeds(init_vmapped(trainer, jax.random.split(jax.random.PRNGKey(0),
-                                                                       seeds)), mesh)
+    keys = jax.random.split(jax.random.PRNGKey(0), seeds)
+    runners = shard_over_seeds(ppo.init_vmapped(trainer, keys), mesh)
     start = time.perf_counter()
-    runners, _ = train_chunk_vmapped(trainer, runners, updates_per_chunk, mesh)
+    runners, _ = ppo.train_chunk_vmapped(trainer, runners, updates_per_chunk, mesh)
     jax.block_until_ready(runners)
     compile_s = time.perf_counter() - start
     seconds = []
     for _ in range(chunks):
         start = time.perf_counter()
-        runners, _ = train_chunk_vmapped(trainer, runners, updates_per_chunk, mesh)
+        runners, _ = ppo.train_chunk_vmapped(trainer, runners, updates_per_chunk, mesh)
         jax.block_until_ready(runners)
         seconds.append(time.perf_counter() - start)
     chunk_steps = updates_per_chunk * config.batch_size * seeds
@@ -152,8 +149,6 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
 def _one_trial_per_core(chunks: int, paper_chunk: int, fast_chunk: int) -> dict[str, Any]:
     """Both presets with as many trials as CPU devices, one per device (how ``normrl train
     --seeds 10`` uses a machine: its seeds split over the devices), or why not."""
-    import jax
-
     devices = len(jax.devices())
     if devices < 2:
         return {"skipped": f"{devices} {jax.default_backend()} device; `normrl bench` asks for "

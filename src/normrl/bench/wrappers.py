@@ -13,6 +13,7 @@ Taxi and into FrozenLake.
 from __future__ import annotations
 
 import importlib.util
+import resource
 import subprocess
 import sys
 import time
@@ -21,6 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from normrl import Grounding, load_institution
+from normrl.domain import load_domain, parse_domain
+from normrl.setting import Setting
 
 ROOT = Path(__file__).resolve().parents[3]
 TAXI_EXAMPLE = ROOT / "examples" / "taxi" / "taxi.py"
@@ -76,19 +81,17 @@ class LakeLabeler:
 
 
 def _setting(domain, grounding):
-    from normrl import Grounding, load_institution
-    from normrl.setting import Setting
-
     institution = load_institution(ROOT / "src" / "normrl" / "institutions" / "store.yaml")
     return Setting(institution, domain, Grounding.from_dict(grounding))
 
 
 def _envs(name: str) -> tuple[Callable[[], Any], Callable[..., Any]]:
     """(make the raw env, wrap an env given the keyword arguments of NormWrapper)."""
+    # lazy: keeps the gym extra optional
     import gymnasium
 
+    # lazy: keeps the gym extra optional
     from normrl.adapters.norm_wrapper import NormWrapper
-    from normrl.domain import load_domain, parse_domain
 
     if name == "taxi":
         taxi = _taxi_module()
@@ -156,9 +159,11 @@ def vector_overhead(num_envs: int, steps: int, rounds: int, backends=("numpy",),
     (AutoresetMode.DISABLED, ended sub-envs reset by mask), minus the raw vector env, with
     the example's batch labeler (``"arrays"``: bool arrays for the batch) or its per-env
     labeler (``"atoms"``)."""
+    # lazy: keeps the gym extra optional
     import gymnasium
     from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
+    # lazy: keeps the gym extra optional
     from normrl.adapters.norm_vector_wrapper import NormVectorWrapper
 
     taxi = _taxi_module()
@@ -229,6 +234,7 @@ def sb3_wrapped(steps: int, n_envs: int = 8, rounds: int = 2,
     own (until adherence); ``restart_after_violation`` ends them at the first violation, so
     the wrapped run also pays for many more of Taxi's resets. CPU time of this process (PPO
     on one torch thread), best of ``rounds`` alternating runs."""
+    # lazy: keeps the sb3 extra optional
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -263,8 +269,6 @@ def sb3_wrapped(steps: int, n_envs: int = 8, rounds: int = 2,
 def verify_wall(repeats: int) -> dict[str, Any]:
     """``normrl verify`` on the 42-step example in a fresh interpreter, as a user runs it:
     best wall time and CPU time of the child, and whether JAX was imported."""
-    import resource
-
     probe = ("import sys\nfrom normrl.cli import main\ncode = main(['verify', *sys.argv[1:]])\n"
              "print('jax imported:', 'jax' in sys.modules, file=sys.stderr)\nsys.exit(code)")
     walls, cpus = [], []
@@ -313,6 +317,7 @@ def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) ->
     figures["vector64_jax_overhead_us"] = at64["jax_overhead_us_per_sub_env"]
     details["vector"] = crossover
     try:
+        # lazy: keeps the sb3 extra optional
         import stable_baselines3  # noqa: F401
         import torch  # noqa: F401
     except ImportError:
