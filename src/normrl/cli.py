@@ -3,15 +3,26 @@
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import os
 import sys
 import traceback
 import warnings
 from collections.abc import Sequence
+from pathlib import Path
 
+from normrl import __version__
+from normrl.bench.cli import add_bench_parser
 from normrl.errors import (EXIT_ADHERES, EXIT_BAD_INPUT, EXIT_DOES_NOT_ADHERE, EXIT_INTERNAL_ERROR,
                            NormrlError, NormrlWarning)
+from normrl.experiments.cli import add_reproduce_parser
+from normrl.semantics.timeline import read_trajectory
+from normrl.setting import load_setting
+from normrl.train import devices
+from normrl.train.cli import add_evaluate_parser, add_train_parser
+from normrl.train.render_cli import add_render_parser
+from normrl.verification import format_table, summary_line, verify
 
 EXIT_INTERRUPTED = 130
 DEBUG_VARIABLE = "NORMRL_DEBUG"
@@ -52,8 +63,6 @@ def _add_verify(subparsers) -> None:
 def _split_verify_files(files: Sequence[str]) -> tuple[list[str], list[str]]:
     """(setting files, trajectory arguments): the leading YAML files are the setting; without
     any (or with nothing after them) the last argument is the one trajectory."""
-    from pathlib import Path
-
     count = 0
     while (count < len(files) and Path(files[count]).suffix.lower() in SETTING_SUFFIXES
            and not Path(files[count]).is_dir()):
@@ -65,9 +74,6 @@ def _split_verify_files(files: Sequence[str]) -> tuple[list[str], list[str]]:
 
 def _expand(argument: str) -> list[str] | NormrlError:
     """The trajectory files an argument names: itself, a folder's *.jsonl, a glob's matches."""
-    import glob
-    from pathlib import Path
-
     path = Path(argument)
     if path.is_dir():
         found = sorted(str(p) for p in path.glob("*.jsonl") if p.is_file())
@@ -79,10 +85,6 @@ def _expand(argument: str) -> list[str] | NormrlError:
 
 
 def _verify(args) -> int:
-    from normrl.semantics.timeline import read_trajectory
-    from normrl.setting import load_setting
-    from normrl.verification import format_table, summary_line, verify
-
     if len(args.files) < 2:
         raise NormrlError("expected INSTITUTION DOMAIN GROUNDING TRAJECTORY or SETTING "
                           f"TRAJECTORY, got {len(args.files)} file")
@@ -146,7 +148,6 @@ def build_parser() -> argparse.ArgumentParser:
                             "adhere, 2 bad input (one line naming the file and line), 3 an "
                             f"internal error (a bug; --debug or {DEBUG_VARIABLE}=1 prints its "
                             "traceback).")
-    from normrl import __version__
 
     parser.add_argument("--version", action="version", version=f"normrl {__version__}")
     parser.add_argument("--debug", action="store_true",
@@ -154,16 +155,12 @@ def build_parser() -> argparse.ArgumentParser:
                              f"{DEBUG_VARIABLE}=1)")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     _add_verify(subparsers)
-    from normrl.train.cli import add_evaluate_parser, add_train_parser  # argparse only: no JAX
 
     add_train_parser(subparsers)
     add_evaluate_parser(subparsers)
-    from normrl.train.render_cli import add_render_parser
-    from normrl.experiments.cli import add_reproduce_parser
 
     add_render_parser(subparsers)
     add_reproduce_parser(subparsers)
-    from normrl.bench.cli import add_bench_parser
 
     add_bench_parser(subparsers)
     return parser
@@ -189,9 +186,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     warnings.showwarning = show_warning
     try:
-        from normrl.train.devices import request_host_devices
-
-        request_host_devices()  # before anything imports JAX: trials then use every core
+        devices.request_host_devices()  # before anything imports JAX: trials then use every core
         return args.handler(args)
     except NormrlError as exc:
         # one line, always: scripts and editors read the first line as file:line:col

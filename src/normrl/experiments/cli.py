@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from normrl.experiments.runner import QUICK, Budget
+from normrl.errors import NormrlError
+from normrl.experiments.report import write_report
+from normrl.experiments.runner import QUICK, Budget, reproduce
 from normrl.experiments.table import EXPERIMENTS, SETTINGS
+from normrl.train.config import TrainConfig, with_preset
 
 
 def add_reproduce_parser(subparsers) -> None:
@@ -52,7 +55,6 @@ def budget_from_args(args: argparse.Namespace) -> Budget:
     budget = dataclasses.replace(budget, **{k: v for k, v in given.items() if v is not None})
     if args.greedy:
         budget = dataclasses.replace(budget, greedy=True)
-    from normrl.errors import NormrlError
 
     for name in ("seeds", "steps", "episodes"):
         value = getattr(budget, name)
@@ -62,11 +64,9 @@ def budget_from_args(args: argparse.Namespace) -> Budget:
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
-    from normrl.experiments.runner import reproduce
-
     names, budget = list(args.experiments), budget_from_args(args)
     if "exp5" in names:  # two agents: trained by independent PPO, reported beside the table
-        from normrl.train.config import TrainConfig, with_preset
+        # lazy: the normrl command starts without JAX
         from normrl.experiments.exp5 import run_exp5
 
         names.remove("exp5")
@@ -79,7 +79,6 @@ def run_reproduce(args: argparse.Namespace) -> int:
                  config=config)
         print(f"reproduce: exp5 written to {args.out}/exp5/ (curves.json, summary.json, exp5.png)")
         if not names:  # the report reads exp5 back from OUT/exp5 (its row and figure)
-            from normrl.experiments.report import write_report
 
             print(f"reproduce: see {write_report(args.out)}")
             return 0

@@ -18,7 +18,10 @@ import json
 from pathlib import Path
 from typing import Any
 
-from normrl.train.metrics import pooled
+import numpy as np
+
+from normrl.plots import _pyplot
+from normrl.train.metrics import pooled, read_metrics
 
 
 def unbiased_from(config: dict[str, Any]) -> int:
@@ -27,8 +30,6 @@ def unbiased_from(config: dict[str, Any]) -> int:
 
 def read_rows(directory: Path) -> list[dict[str, float]]:
     """``directory/metrics.csv`` (no rows when the run has not logged any)."""
-    from normrl.train.metrics import read_metrics
-
     path = directory / "metrics.csv"
     return read_metrics(path) if path.exists() else []
 
@@ -66,8 +67,6 @@ EXP5_CURVES = "curves.json"
 
 def exp5_curves(directory: Path) -> dict[str, Any] | None:
     """``OUT/exp5/curves.json`` as arrays, or None when exp5 has not run."""
-    import numpy as np
-
     path = directory / EXP5_CURVES
     if not path.exists():
         return None
@@ -94,10 +93,6 @@ def exp5_trials(curves: dict[str, Any], config: dict[str, Any]) -> list[dict[str
 def plot_exp5(curves: dict[str, Any], path: Path, title: str) -> Path:
     """The paper's Figure "Experiment 5": rows mean over seeds (95% band) and best seed;
     columns each agent's cumulative reward and the joint adherence rate, against steps."""
-    import numpy as np
-
-    from normrl.plots import _pyplot
-
     plt = _pyplot()
     steps, returns = curves["env_steps"], curves["episode_return"]  # [C], [C, S, A]
     seeds = returns.shape[1]

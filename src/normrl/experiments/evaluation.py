@@ -13,9 +13,16 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+import jax
 import numpy as np
 
 from normrl.semantics.reference import VIOLATED
+from normrl.train.checkpoint import read_header
+from normrl.train.config import TrainConfig
+from normrl.train.evaluate import (MemoryPolicy, check_layout, choose, config_for,
+                                   load_trial_params, planner_optimum, run_episodes)
+from normrl.train.networks import initial_memory, policy_step
+from normrl.train.run import make_env
 
 
 @dataclass(frozen=True)
@@ -62,15 +69,6 @@ def evaluate_trials(checkpoint: Path, env: str | None = None, institution: str |
                     greedy: bool = False, plan: int = 32) -> TrialsEvaluation:
     """``episodes`` per trial; the planner runs on ``plan`` episodes in all (spread over the
     trials), since it is an exact host-side search."""
-    import jax
-
-    from normrl.train.checkpoint import read_header
-    from normrl.train.config import TrainConfig
-    from normrl.train.evaluate import (MemoryPolicy, check_layout, choose, config_for,
-                                       load_trial_params, planner_optimum, run_episodes)
-    from normrl.train.networks import initial_memory, policy_step
-    from normrl.train.run import make_env
-
     header = read_header(checkpoint)
     trained = TrainConfig.from_json(header["config"])
     trials = trained.seeds

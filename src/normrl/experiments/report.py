@@ -31,6 +31,7 @@ from normrl.experiments.table import (
     Experiment,
     Setting,
 )
+from normrl.plots import plot_runs
 from normrl.train.metrics import steps_to
 
 SUCCESS_ADHERENCE = 0.9
@@ -279,8 +280,6 @@ def _ours(experiment: Experiment, results: dict[str, Result]) -> str:
 
 
 def _figures(out: Path, results: dict[str, Result]) -> dict[str, Path]:
-    from normrl.plots import plot_runs
-
     figures = {}
     (out / "figures").mkdir(exist_ok=True)
     for experiment in EXPERIMENTS:

@@ -22,7 +22,10 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from normrl._io import write_json_atomic
 from normrl.errors import NormrlError
+from normrl.experiments.report import write_report
 from normrl.experiments.table import Setting, Training, ZeroShot, closure
+from normrl.train.config import TrainConfig, with_preset
+from normrl.train.run import run_training
 
 if TYPE_CHECKING:
     from normrl.train.config import TrainConfig
@@ -72,8 +75,6 @@ class Reproduce:
                                                                   flush=True))
 
     def train_config(self, setting: Training) -> TrainConfig:
-        from normrl.train.config import TrainConfig, with_preset
-
         source = str(self.out / setting.init_from / CHECKPOINT) if setting.init_from else ""
         explicit: dict[str, Any] = {
             "env": setting.env, "institution": setting.institution, "view": setting.view,
@@ -102,15 +103,12 @@ class Reproduce:
             completed = True
         finally:  # an interrupted invocation's time still counts in the report's wall time
             self._record_session(names, started, done, completed)
-        from normrl.experiments.report import write_report
 
         path = write_report(self.out)
         self.log(f"wrote {path}")
         return done
 
     def _train(self, setting: Training) -> Action:
-        from normrl.train.run import run_training
-
         config = self.train_config(setting)
         directory = Path(config.out)
         summary, checkpoint = directory / "summary.json", directory / CHECKPOINT
@@ -122,6 +120,7 @@ class Reproduce:
             self.log(f"[{setting.name}] finished earlier: skipped")
             return "skip"
         if checkpoint.exists():
+            # lazy: the normrl command starts without JAX
             from normrl.train.checkpoint import read_header
 
             _check_same(config, read_header(checkpoint)["config"], directory)
@@ -140,6 +139,7 @@ class Reproduce:
         return "train"
 
     def _evaluate(self, setting: Setting, source: str) -> Action:
+        # lazy: the normrl command starts without JAX
         from normrl.experiments.evaluation import evaluate_trials
 
         directory = self.out / setting.name
@@ -167,6 +167,7 @@ class Reproduce:
         return "evaluate"
 
     def _sha(self, source: str) -> str:
+        # lazy: the normrl command starts without JAX
         from normrl.experiments.evaluation import file_sha256
 
         return file_sha256(self.out / source / CHECKPOINT)

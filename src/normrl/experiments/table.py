@@ -13,6 +13,7 @@ from typing import TypeAlias
 
 from normrl._names import ITEMS_13, View
 from normrl._names import RewardFamily as Reward
+from normrl.errors import NormrlError
 
 PAPER_STEPS = 4_000_000  # "up to 4M steps" per trial (docs/semantics.md §7)
 FINE_TUNE_STEPS = 200_000  # Exp 3 B2
@@ -204,8 +205,6 @@ def closure(names: list[str] | tuple[str, ...]) -> list[Setting]:
         elif name in BY_NAME:
             stack.append(name)
         else:
-            from normrl.errors import NormrlError
-
             choices = ["all", *EXPERIMENT_BY_NAME, *BY_NAME]
             raise NormrlError(f"unknown experiment or setting '{name}'; expected one of "
                               f"{', '.join(choices)}")

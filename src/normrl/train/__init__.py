@@ -8,6 +8,7 @@ trains any functional environment (:func:`normrl.wrap` puts an institution aroun
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
 _LAZY = {"PPO": "normrl.train.ppo", "train": "normrl.train.trainer",
@@ -16,7 +17,5 @@ _LAZY = {"PPO": "normrl.train.ppo", "train": "normrl.train.trainer",
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
-        import importlib
-
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'normrl.train' has no attribute '{name}'")

@@ -26,7 +26,9 @@ from typing import Any, Literal, get_args, get_origin
 import jax
 import numpy as np
 
+from normrl._yaml import read_bounded
 from normrl.errors import NormrlError, did_you_mean
+from normrl.train.config import TrainConfig
 
 FORMAT = "normrl-checkpoint-1"
 HEADER = "header"
@@ -243,8 +245,6 @@ def check_run_header(header: Mapping[str, Any], path: str) -> None:
 def config_from_json(data: Any, path: str, what: str, cls: type[NormrlError] = NormrlError):
     """A TrainConfig from JSON (a header's config, a run's config.json), every field's type
     checked first, so a hand-edited value is refused in one line rather than failing later."""
-    from normrl.train.config import TrainConfig
-
     if not isinstance(data, dict):
         raise cls(f"{what} must be a mapping of training settings, got {_show(data)}", path)
     hints = typing.get_type_hints(TrainConfig)
@@ -306,8 +306,6 @@ COMPARED = {
 def differences(checkpoint: Mapping[str, Any], run: Mapping[str, Any],
                 keys: typing.Iterable[str]) -> list[str]:
     """'key: checkpoint A, config.json B' for every key whose values differ."""
-    from normrl.train.config import TrainConfig
-
     defaults = TrainConfig().to_json()
     out = []
     for key in keys:
@@ -335,8 +333,6 @@ def check_against_run(path: str | Path, header: Mapping[str, Any],
 
 def read_config_json(path: Path):
     """A run's config.json as a TrainConfig; a damaged one is refused in one line."""
-    from normrl._yaml import read_bounded
-
     data = read_bounded(str(path), NormrlError, HEADER_LIMIT)
     try:
         parsed = json.loads(data.decode("utf-8"))

@@ -6,7 +6,11 @@ import argparse
 import json
 from pathlib import Path
 
+from normrl.errors import NormrlError
+from normrl.plots import plot_runs
 from normrl.train.config import PRESETS, TrainConfig, add_dataclass_arguments, config_from_args
+from normrl.train.metrics import read_metrics
+from normrl.train.run import CHECKPOINT_SECONDS, make_env, run_training
 
 
 def add_train_parser(subparsers) -> None:
@@ -65,10 +69,9 @@ def add_evaluate_parser(subparsers) -> None:
 
 
 def run_evaluate(args) -> int:
-    from normrl.errors import NormrlError
+    # lazy: the normrl command starts without JAX
     from normrl.train.evaluate import (check_layout, config_for, evaluate, load_policy,
                                        network_policy, planner_optimum)
-    from normrl.train.run import make_env
 
     if args.episodes < 1:
         raise NormrlError("--episodes must be at least 1")
@@ -107,9 +110,6 @@ def goods_grounding(env, config) -> str:
 
 
 def run_train(args) -> int:
-    from normrl.errors import NormrlError
-    from normrl.train.run import CHECKPOINT_SECONDS, run_training
-
     seconds = CHECKPOINT_SECONDS if args.checkpoint_seconds is None else args.checkpoint_seconds
     for flag, value in (("--checkpoint-seconds", seconds), ("--stall-timeout", args.stall_timeout)):
         if not value > 0:
@@ -132,11 +132,9 @@ def run_train(args) -> int:
 
 def write_artifacts(out: Path) -> list[str]:
     """The learning curve and a GIF of the best trial's greedy policy."""
-    from normrl.plots import plot_runs
+    # lazy: the normrl command starts without JAX
     from normrl.train.evaluate import load_policy
-    from normrl.train.metrics import read_metrics
     from normrl.train.render import record_policy_gif
-    from normrl.train.run import make_env
 
     params, config, _ = load_policy(out / "checkpoint.npz")
     label = f"{config.view} view, {config.reward}"

@@ -151,6 +151,7 @@ class TrainConfig:
 
     def resolved(self) -> TrainConfig:
         """This config with ``precision`` made concrete for this machine (what a run records)."""
+        # lazy: the normrl command starts without JAX
         from normrl.train.networks import resolve_precision
 
         return dataclasses.replace(self, precision=resolve_precision(self.precision))

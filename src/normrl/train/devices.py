@@ -19,6 +19,8 @@ import os
 import sys
 from typing import Any
 
+from normrl.errors import NormrlError
+
 FLAG = "--xla_force_host_platform_device_count"
 ENV_VAR = "NORMRL_CPU_DEVICES"
 
@@ -37,8 +39,6 @@ def request_host_devices(environ: dict[str, str] | None = None) -> int | None:
     environ = os.environ if environ is None else environ
     wanted = environ.get(ENV_VAR, "").strip()
     if wanted and (not wanted.isdigit() or int(wanted) < 1):
-        from normrl.errors import NormrlError
-
         raise NormrlError(f"{ENV_VAR}={wanted!r}: expected a whole number of CPU devices, "
                           "at least 1")
     count = int(wanted) if wanted else usable_cores()
@@ -57,6 +57,7 @@ def devices_for(seeds: int, available: int) -> int:
 def even_mesh(size: int, axis: str):
     """A one-axis mesh named ``axis`` over as many of the default backend's devices as divide
     ``size`` evenly (so each device holds the same share), or None for one device."""
+    # lazy: the normrl command starts without JAX
     import jax
     from jax.sharding import Mesh
 
@@ -76,6 +77,7 @@ def shard_axis(tree: Any, mesh, axis: int = 0) -> Any:
     """``tree`` placed with axis ``axis`` of every leaf split over ``mesh``'s one axis."""
     if mesh is None:
         return tree
+    # lazy: the normrl command starts without JAX
     import jax
     from jax.sharding import NamedSharding, PartitionSpec
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from importlib import import_module
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -236,8 +237,6 @@ def planner_optimum(env, env_params, limit: int | None = None):
     """``optimum(initial_states)`` using the environment's exact planner, or None if it has none.
 
     ``limit``: plan only the first ``limit`` episodes (planning is a host-side search)."""
-    from importlib import import_module  # the environment's own planner, named by its package
-
     base = env.unwrapped  # a wrapper's episodes are its inner env's
     world = getattr(base, "env", base)  # the norm wrapper plans over its world's planner
     package = type(world).__module__.rsplit(".", 1)[0]

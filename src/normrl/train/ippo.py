@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from normrl.envs.base import batch_step_autoreset
+from normrl.envs.log import logged
 from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
 from normrl.train.devices import seed_mesh, shard_over_seeds
@@ -69,7 +70,6 @@ class IPPO:
         if config.recurrent:
             raise NormrlError("--recurrent is for single-agent training; the multi-agent "
                               "trainer (Exp 5) has feed-forward policies only")
-        from normrl.envs.log import logged
 
         env = logged(env)
         self.config, self.env, self.env_params = config, env, env_params

@@ -31,7 +31,7 @@ from jax.sharding import PartitionSpec
 
 from normrl.envs.base import batch_step_autoreset
 from normrl.envs.log import logged
-from normrl.functional.shield import norm_states, step_costs, step_keys
+from normrl.functional.shield import Shield, norm_states, step_costs, step_keys
 from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.train import lagrangian, masking
 from normrl.train.advantages import gae  # noqa: F401 - ippo and ppo_recurrent import it from here
@@ -84,8 +84,6 @@ class PPO:
                                                    optax.adam(schedule, eps=1e-5)))
         self.shield = None
         if c.shield:
-            from normrl.functional.shield import Shield
-
             # it steps the logged env, whose state the runner holds; errors name the env given
             self.shield = Shield(self.env, env_params, name=type(env).__name__)
         self.cost_weights = None

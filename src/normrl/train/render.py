@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.envs.recording import record_gif
 from normrl.train.networks import initial_memory, policy_step
 
 
@@ -25,7 +26,5 @@ def greedy_policy(policy_params: dict):
 
 def record_policy_gif(env, env_params, policy_params, path, *, seed: int = 0,
                       max_steps: int = 300, fps: float = 8.0) -> dict:
-    from normrl.envs.recording import record_gif
-
     return record_gif(env, env_params, str(path), seed=seed, policy=greedy_policy(policy_params),
                       max_steps=max_steps, fps=fps)

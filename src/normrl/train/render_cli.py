@@ -14,6 +14,7 @@ import json
 from normrl._names import VIEWS
 from normrl.envs.registry import ENV_IDS, make
 from normrl.errors import NormrlError
+from normrl.train.run import make_env
 
 
 def add_render_parser(subparsers) -> argparse.ArgumentParser:
@@ -43,7 +44,7 @@ def add_render_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_render(args: argparse.Namespace) -> int:
-    # JAX loads only to play: the CLI builds this parser on every command
+    # lazy: the normrl command starts without JAX (JAX loads only to play)
     from normrl.envs.recording import record_gif
 
     policy = args.policy
@@ -65,10 +66,9 @@ def run_render(args: argparse.Namespace) -> int:
 def _checkpoint_policy(args: argparse.Namespace):
     """The checkpoint's environment (re-grounded or moved by --env/--institution/--goods) and
     its greedy policy; a mismatched observation or action layout is refused."""
-    # JAX loads only to play: the CLI builds this parser on every command
+    # lazy: the normrl command starts without JAX (JAX loads only to play)
     from normrl.train.evaluate import check_layout, config_for, load_policy
     from normrl.train.render import greedy_policy
-    from normrl.train.run import make_env
 
     policy_params, config, header = load_policy(args.checkpoint)
     config = config_for(config, env=args.env, institution=args.institution,

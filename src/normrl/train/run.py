@@ -22,10 +22,23 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from normrl._io import DirectoryLock, prepare_out, write_json_atomic
 from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
+from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
+from normrl.train.metrics import (
+    POOLED_EPISODES_99,
+    MetricsWriter,
+    aggregate,
+    columns,
+    pooled,
+    read_metrics,
+    rows_to_keep,
+    steps_to,
+)
+from normrl.train.tensorboard import trim_events
 from normrl.train.trainer import make_env, trainer_for
 
 CHECKPOINT = "checkpoint.npz"
@@ -68,24 +81,13 @@ def run_training(config: TrainConfig, resume: bool = False, progress: bool | Non
 
 def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
          stall_timeout: float, checkpoint_seconds: float) -> TrainResult:
-    # JAX loads here, so that importing this module leaves the host device count settable
+    # lazy: the normrl command starts without JAX, so the host device count stays settable
     import jax
 
+    # lazy: the normrl command starts without JAX
     from normrl.train.checkpoint import (check_against_run, load_checkpoint, read_header,
                                          save_checkpoint)
-    from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
-    from normrl.train.metrics import (
-        POOLED_EPISODES_99,
-        MetricsWriter,
-        aggregate,
-        columns,
-        pooled,
-        read_metrics,
-        rows_to_keep,
-        steps_to,
-    )
     from normrl.train.ppo import init_vmapped, train_chunk_vmapped
-    from normrl.train.tensorboard import trim_events
 
     checkpoint_path = out / CHECKPOINT
     if resume:
@@ -105,6 +107,7 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
     start = time.perf_counter()
     runners = init_vmapped(trainer, keys)
     if config.init_from and not resume:
+        # lazy: the normrl command starts without JAX
         from normrl.train.evaluate import check_layout, load_trial_params
 
         source_params, source_header = load_trial_params(config.init_from, config.seeds)
@@ -142,8 +145,6 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
 
     bar = None
     if progress is not False:
-        from tqdm import tqdm
-
         bar = tqdm(total=config.num_updates * config.batch_size * config.seeds, unit="step",
                    unit_scale=True, initial=done_updates * config.batch_size * config.seeds,
                    desc="training", disable=None if progress is None else False)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from functools import lru_cache
 
+from normrl.envs.registry import make
 from normrl.train.config import TrainConfig
 
 
@@ -25,15 +26,15 @@ def make_env(config: TrainConfig):
 @lru_cache(maxsize=32)
 def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
               near_radius, observe_at):
+    # lazy: the normrl command starts without JAX
     import jax.numpy as jnp
-
-    from normrl.envs.registry import make
 
     env, params = make(env_id, institution=institution, view=view, reward=reward,
                        goods=list(goods) if goods else None, max_steps=max_steps,
                        near_radius=near_radius, observe_at=observe_at)
     params = params.replace(reward=params.reward._replace(step_penalty=jnp.float32(step_penalty)))
     if frame_stack > 1:
+        # lazy: the normrl command starts without JAX
         from normrl.envs.wrappers import FrameStackObservation
 
         env = FrameStackObservation(env, frame_stack)
@@ -42,6 +43,7 @@ def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, 
 
 @lru_cache(maxsize=32)
 def _trainer(config: TrainConfig):
+    # lazy: the normrl command starts without JAX
     from normrl.train.ppo import PPO
     from normrl.train.ppo_recurrent import RecurrentPPO
 
@@ -60,8 +62,10 @@ def train(env, env_params, config: TrainConfig | None = None, seeds: int = 1):
     every seed at once: ``(runners, metrics)``, each with a leading seed axis and the metrics
     with an update axis after it. The config's ``env``, ``institution``, ``view`` and such
     are not read: the environment is the one given."""
+    # lazy: the normrl command starts without JAX
     import jax
 
+    # lazy: the normrl command starts without JAX
     from normrl.train.ppo import PPO, init_vmapped, train_chunk_vmapped
     from normrl.train.ppo_recurrent import RecurrentPPO
 
