@@ -6,6 +6,7 @@ and PyYAML; JAX is imported by the monitor, the rewards and the environments on 
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
 __version__ = "0.1.0"
@@ -41,8 +42,6 @@ _LAZY = {
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
-        import importlib
-
         module_name, attribute = _LAZY[name]
         module = importlib.import_module(module_name)
         return module if attribute is None else getattr(module, attribute)
@@ -61,6 +60,7 @@ __all__ = [
 def _register_gymnasium() -> None:
     """``gymnasium.make("normrl/Store-v0")`` works after ``import normrl`` (without JAX)."""
     try:
+        # lazy: keeps the gym extra optional
         from normrl.adapters.gymnasium import register_envs
     except ImportError:  # gymnasium is optional: pip install normrl[gym]
         return

@@ -8,6 +8,7 @@ import errno
 import json
 import os
 import socket
+import time
 from pathlib import Path
 from typing import Any
 
@@ -126,8 +127,6 @@ def _alive(pid: int) -> bool:
 
 
 def _young(path: Path, seconds: float = 5.0) -> bool:
-    import time
-
     try:
         return time.time() - path.stat().st_mtime < seconds
     except OSError:

@@ -15,13 +15,14 @@ nothing compiles, and a step costs microseconds.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from functools import cache
+from functools import cache, partial
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from normrl.grounding import GroundingMasks
 from normrl.institution.model import Institution
+from normrl.semantics.automaton import Automaton
 from normrl.semantics.ops import TripleMasks
 from normrl.semantics.qualifiers import Qualifier, get_qualifier
 from normrl.semantics.reference import FULFILLED, NEUTRAL, VIOLATED
@@ -87,8 +88,7 @@ def step_state(program: tuple[Qualifier, ...], state: MonitorState, frame: Frame
 @cache
 def _jax_runners():
     """(run, run_indexed): ``lax.scan`` over a trajectory, jitted once per program."""
-    from functools import partial
-
+    # lazy: the NumPy backend runs without JAX
     import jax
 
     xp = jax_namespace()
@@ -197,6 +197,7 @@ class Monitor:
         (state, frame) pair is computed once (:mod:`.automaton`)."""
         frame_ids = np.asarray(frame_ids, dtype=np.int32)
         if self.backend == "jax":
+            # lazy: the NumPy backend runs without JAX
             import jax.numpy as jnp
 
             steps = len(frame_ids)
@@ -216,8 +217,6 @@ class Monitor:
     def run_runs(self, masks: GroundingMasks, table: Frame, run_frame, run_length):
         """NumPy: ns and final after every step of runs of identical frames (``run_frame[R]``
         repeated ``run_length[R]`` times). A run costs its steps until the state stops changing."""
-        from normrl.semantics.automaton import Automaton
-
         table = {cls: np.asarray(v) for cls, v in table.items()}
         state = self.init(masks)
         triples = state.triples

@@ -16,9 +16,11 @@ PANELS = (("episode_return", "cumulative reward"), ("adherence_rate", "adherence
 
 def _pyplot():
     try:
+        # lazy: keeps the plot extra optional
         import matplotlib
 
         matplotlib.use("Agg")
+        # lazy: keeps the plot extra optional
         import matplotlib.pyplot as plt
     except ImportError:
         raise NormrlError("plotting needs matplotlib: pip install 'normrl[plot]'") from None

@@ -21,6 +21,7 @@ import numpy as np
 from normrl.domain import Domain
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution, Norm, Triple
+from normrl.monitor import Monitor
 from normrl.semantics.qualifiers import Qualifier, registered_qualifiers
 from normrl.semantics.reference import STATE_LETTERS, GroundedTriple, evaluate_prefixes
 
@@ -120,8 +121,6 @@ def grounded_norms(case: Case) -> list[tuple[str, list[GroundedTriple]]]:
 def monitor_states(case: Case, max_steps: int = 50,
                    backend: str = "jax") -> tuple[np.ndarray, np.ndarray]:
     """The monitor's ns and final after every prefix on ``backend``: int8[T, N], bool[T, N]."""
-    from normrl.monitor import Monitor
-
     if backend == "numpy":  # nothing to compile, so no padding
         max_steps = 0
     monitor = Monitor(case.institution, backend=backend)

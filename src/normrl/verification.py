@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from normrl.monitor import Monitor
 from normrl.semantics.reference import FULFILLED, NEUTRAL, STATE_LETTERS, VIOLATED
 from normrl.semantics.timeline import Timeline
 from normrl.setting import Setting
@@ -45,8 +46,6 @@ def verify(setting: Setting, timeline: Timeline, finalise: bool = False,
     until the monitor's state stops changing) or ``"jax"`` (one ``lax.scan``, compiled once
     per power-of-two length bucket; JAX is imported only then).
     """
-    from normrl.monitor import Monitor
-
     monitor = Monitor(setting.institution, backend=backend)
     masks = setting.masks
     steps = timeline.steps

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from normrl.domain import Domain
 from normrl.errors import TrajectoryError, did_you_mean, expected_one_of
@@ -208,7 +209,6 @@ def _json_kind(value: object) -> str:
 def _progress_bar(size: int, progress: bool | None):
     if progress is False or (progress is None and size < 8 << 20):
         return None
-    from tqdm import tqdm
 
     return tqdm(total=size, unit="B", unit_scale=True, desc="reading", leave=False,
                 disable=None if progress is None else False)

@@ -21,6 +21,8 @@ from functools import cache
 from types import ModuleType
 from typing import Any
 
+import numpy as np
+
 FUNCTIONS = (
     "abs", "all", "any", "arange", "argmax", "argmin", "asarray", "broadcast_to", "clip",
     "concatenate", "count_nonzero", "cumsum", "equal", "expand_dims", "eye", "full",
@@ -60,8 +62,6 @@ def _common(module: ModuleType, name: str, **faster: Any) -> ArrayNamespace:
 def numpy_namespace() -> ArrayNamespace:
     """NumPy, with the reductions and ``stack`` of small boolean arrays taken by their fast
     paths (``np.any`` goes through a Python wrapper that costs more than the work)."""
-    import numpy as np
-
     def any_(x, axis=None):
         x = np.asarray(x)
         return np.logical_or.reduce(x, axis=axis) if x.dtype == np.bool_ else np.any(x, axis)
@@ -78,6 +78,7 @@ def numpy_namespace() -> ArrayNamespace:
 
 @cache
 def jax_namespace() -> ArrayNamespace:
+    # lazy: keeps import normrl free of JAX
     import jax.numpy as jnp
 
     return _common(jnp, "jax")
