@@ -1,6 +1,7 @@
-"""The import graph of ``src/normrl``, function-level imports included: no two modules import
-each other (directly or round a loop), no two top-level subpackages do, and the environments
-import nothing from training."""
+"""The import graph of ``src/normrl``, function-level imports and the ``__init__`` of each
+package entered included: no two modules import each other (directly or round a loop), no two
+top-level subpackages do, and the environments import nothing from training. An import inside
+a function says what it defers: JAX or an optional extra."""
 
 from __future__ import annotations
 
@@ -30,7 +31,10 @@ def import_graph() -> dict[str, set[str]]:
                     base = ".".join(package[:len(package) - node.level + 1] + [base] * bool(base))
                 found.update(f"{base}.{a.name}" if f"{base}.{a.name}" in paths else base
                              for a in node.names)
-        graph[name] = {d for d in found if d in paths and d != name}
+        # importing a module of another package first runs that package's __init__
+        own = {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 2)}
+        found |= {".".join(d.split(".")[:i]) for d in set(found) for i in range(1, d.count(".") + 1)}
+        graph[name] = {d for d in found if d in paths and d not in own}
     return graph
 
 
@@ -104,3 +108,126 @@ def test_envs_import_nothing_from_train():
     graph = import_graph()
     assert [(m, d) for m, deps in graph.items() if m.startswith("normrl.envs")
             for d in deps if d.startswith("normrl.train")] == []
+
+
+# What an import inside a function may defer: JAX, or a package of an optional extra (import
+# name: the extra that brings it). ``test_every_extra_package_is_known`` keeps this complete.
+LAZY_PACKAGES = {"jax": "JAX", "jaxlib": "JAX", "chex": "JAX", "optax": "JAX",
+                 "gymnasium": "gym", "stable_baselines3": "sb3", "torch": "sb3",
+                 "sb3_contrib": "sb3", "matplotlib": "plot", "PIL": "plot",
+                 "pettingzoo": "pettingzoo", "ray": "rllib", "reelay": "bench"}
+DISTRIBUTIONS = {"stable-baselines3": "stable_baselines3", "sb3-contrib": "sb3_contrib",
+                 "pillow": "PIL", "ray[rllib]": "ray"}
+
+
+def _imports(path: Path):
+    """``(node, targets, in_function)`` for every import of a module but those under
+    ``if TYPE_CHECKING:``; targets are module names, as in :func:`import_graph`."""
+    name = _module(path)
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    tree = ast.parse(path.read_text())
+    inside, typing_only = set(), set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            inside.update(id(n) for n in ast.walk(node))
+        elif isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            typing_only.update(id(n) for n in ast.walk(node))
+    for node in ast.walk(tree):
+        if not isinstance(node, (ast.Import, ast.ImportFrom)) or id(node) in typing_only:
+            continue
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        else:
+            base = node.module or ""
+            if node.level:
+                base = ".".join(package[:len(package) - node.level + 1] + [base] * bool(base))
+            targets = [f"{base}.{a.name}" for a in node.names] + [base]
+        yield node, targets, id(node) in inside
+
+
+def _deferred_packages() -> tuple[dict, list]:
+    """Per module, the lazy packages its module-level imports load (parent packages and
+    imported modules followed); and every function-level import."""
+    paths = {_module(p): p for p in (SRC / "normrl").rglob("*.py")}
+    direct, lazy = {}, []
+    for name, path in paths.items():
+        loads = {".".join(name.split(".")[:i]) for i in range(1, name.count(".") + 1)}
+        for node, targets, in_function in _imports(path):
+            if in_function:
+                lazy.append((name, path, node, targets))
+            else:
+                loads.update(targets)
+        direct[name] = loads
+    memo: dict[str, set[str]] = {}
+
+    def packages(module: str, seen: frozenset = frozenset()) -> set[str]:
+        if module not in paths:
+            root = module.split(".")[0]
+            return {LAZY_PACKAGES[root]} if root in LAZY_PACKAGES else set()
+        if module not in memo:
+            found: set[str] = set()
+            for target in direct[module]:
+                if target not in seen:
+                    found |= packages(target, seen | {module})
+            memo[module] = found
+        return memo[module]
+
+    return {name: packages(name) for name in paths}, [
+        (name, path, node, set().union(*(packages(t) for t in targets)) - packages(name))
+        for name, path, node, targets in lazy]
+
+
+def _first_of_its_group(tree: ast.AST) -> dict[int, int]:
+    """For each import statement's line, the first line of the run of imports it stands in."""
+    first = {}
+    for node in ast.walk(tree):
+        for field in ("body", "orelse", "finalbody"):
+            run_start = None
+            statements = getattr(node, field, None)
+            for statement in statements if isinstance(statements, list) else []:
+                if isinstance(statement, (ast.Import, ast.ImportFrom)):
+                    run_start = run_start or statement
+                    first[statement.lineno] = run_start.lineno
+                else:
+                    run_start = None
+    return first
+
+
+def test_a_function_level_import_defers_jax_or_an_extra_and_says_which():
+    """An import inside a function stays only where it keeps a module free of JAX or an
+    optional extra optional, and a ``# lazy:`` comment on it (or just above its group of
+    imports) says which."""
+    _, lazy = _deferred_packages()
+    wrong, groups = [], {}
+    for name, path, node, deferred in lazy:
+        if path not in groups:
+            groups[path] = (path.read_text().splitlines(), _first_of_its_group(ast.parse(
+                path.read_text())))
+        lines, first = groups[path]
+        head = first.get(node.lineno, node.lineno)
+        says = next((line.partition("# lazy:")[2] for line in
+                     (lines[head - 2], *lines[node.lineno - 1:node.end_lineno])
+                     if "# lazy:" in line), "")
+        where = f"{path.relative_to(SRC)}:{node.lineno}"
+        names_jax, names_extra = "JAX" in says, "extra" in says
+        if not deferred:
+            wrong.append(f"{where}: defers neither JAX nor an extra; import it at module level")
+        elif not says:
+            wrong.append(f"{where}: no '# lazy:' comment saying what it defers")
+        elif (not (names_jax or names_extra) or (names_jax and "JAX" not in deferred)
+              or (names_extra and not deferred - {"JAX"})):
+            wrong.append(f"{where}: the comment says '{says.strip()}', it defers {sorted(deferred)}")
+    assert wrong == []
+
+
+def test_every_extra_package_is_known():
+    import tomllib
+
+    project = tomllib.loads((SRC.parent / "pyproject.toml").read_text())["project"]
+    for extra, requirements in project["optional-dependencies"].items():
+        for requirement in requirements:
+            distribution = requirement.split(">")[0].split("<")[0].split("=")[0].strip()
+            if distribution.startswith("normrl") or extra in ("test", "dev"):
+                continue
+            name = DISTRIBUTIONS.get(distribution, distribution)
+            assert LAZY_PACKAGES.get(name) == extra, (extra, distribution)
