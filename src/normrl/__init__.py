@@ -6,6 +6,7 @@ and PyYAML; JAX is imported by the monitor, the rewards and the environments on 
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 from typing import Any
 
@@ -21,8 +22,18 @@ from normrl.errors import (
     TrajectoryError,
 )
 from normrl.grounding import Grounding, GroundingMasks, load_grounding
-from normrl.institution import Institution, Norm, Triple, load_institution, parse_institution
-from normrl.semantics.qualifiers import Qualifier, register_qualifier, registered_qualifiers
+from normrl.institution import (
+    Institution,
+    Norm,
+    Triple,
+    load_institution,
+    parse_institution,
+)
+from normrl.semantics.qualifiers import (
+    Qualifier,
+    register_qualifier,
+    registered_qualifiers,
+)
 from normrl.setting import Setting, load_setting
 
 _LAZY = {
@@ -42,8 +53,6 @@ _LAZY = {
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
-        import importlib
-
         module_name, attribute = _LAZY[name]
         module = importlib.import_module(module_name)
         return module if attribute is None else getattr(module, attribute)
@@ -51,16 +60,44 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
-    "Domain", "DomainError", "Grounding", "GroundingError", "GroundingMasks", "Institution",
-    "Monitor", "MonitorState", "Norm", "NormrlError", "Qualifier", "QualifierError", "Setting",
-    "SpecError", "Timeline", "TrajectoryError", "Triple", "load_domain", "load_grounding",
-    "load_institution", "load_setting", "parse_institution", "read_trajectory",
-    "register_qualifier", "registered_qualifiers", "rewards", "verify", "envs", "make", "wrap", "Frame", "FrameSpec",
+    "Domain",
+    "DomainError",
+    "Frame",
+    "FrameSpec",
+    "Grounding",
+    "GroundingError",
+    "GroundingMasks",
+    "Institution",
+    "Monitor",
+    "MonitorState",
+    "Norm",
+    "NormrlError",
+    "Qualifier",
+    "QualifierError",
+    "Setting",
+    "SpecError",
+    "Timeline",
+    "TrajectoryError",
+    "Triple",
+    "envs",
+    "load_domain",
+    "load_grounding",
+    "load_institution",
+    "load_setting",
+    "make",
+    "parse_institution",
+    "read_trajectory",
+    "register_qualifier",
+    "registered_qualifiers",
+    "rewards",
+    "verify",
+    "wrap",
 ]
 
 
 def _register_gymnasium() -> None:
     try:
+        # lazy: keeps the gym extra optional
         from normrl.adapters.gymnasium import register_envs
     except ImportError:  # gymnasium is optional: pip install normrl[gym]
         return
@@ -77,8 +114,6 @@ class _RegisterWithGymnasium:
     def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
         if fullname != "gymnasium":
             return None
-        import importlib.util
-
         sys.meta_path.remove(self)
         spec = importlib.util.find_spec(fullname)
         loader = getattr(spec, "loader", None)

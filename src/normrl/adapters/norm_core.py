@@ -21,6 +21,9 @@ import numpy as np
 
 from normrl.domain import ENTITY_KINDS, Domain
 from normrl.errors import TrajectoryError
+from normrl.monitor import Monitor, MonitorState, step_state
+from normrl.rewards import FAMILIES, RewardParams, norm_reward, reward_init
+from normrl.semantics.automaton import leaves
 from normrl.semantics.reference import FULFILLED, STATE_LETTERS, VIOLATED
 from normrl.semantics.timeline import frame_from_atoms
 from normrl.setting import Setting, resolve_setting  # noqa: F401 - the adapters import it from here
@@ -179,9 +182,6 @@ class NormCore:
     def __init__(self, setting: Setting, reward: str, agent: str | None,
                  terminate_on_adherence: bool | None, terminate_on_violation: bool | None,
                  reward_params: Any = None, backend: str = "numpy"):
-        from normrl.rewards import FAMILIES, RewardParams, reward_init
-        from normrl.monitor import Monitor
-
         if reward != NO_REWARD and reward not in FAMILIES:
             raise ValueError(f"unknown reward family '{reward}'; expected one of "
                              f"{', '.join(FAMILIES)} or '{NO_REWARD}' (monitor only)")
@@ -224,9 +224,6 @@ class NormCore:
     def advance(self, state: tuple, frame: Mapping[str, Any]) -> tuple[tuple, tuple]:
         """One step of monitor and norm reward on the core's backend, written once: with a
         leading batch axis on ``state`` and ``frame`` it steps a batch (NumPy)."""
-        from normrl.rewards import norm_reward
-        from normrl.monitor import MonitorState, step_state
-
         summaries, ns, final, carry = state
         after, ns_after, final_after = step_state(
             self.monitor.program, MonitorState(self.initial_state.triples, summaries, ns, final),
@@ -345,8 +342,6 @@ def constants_key(core: NormCore) -> tuple:
     """What a step of ``core`` depends on besides (state, frame), as a hashable key: the
     monitor's program, triple masks and reward parameters (two cores with equal keys step
     alike)."""
-    from normrl.semantics.automaton import leaves
-
     parts = leaves((core.initial_state.triples, core.params, core.norm_agents, core.role_agents))
     return (core.monitor.program,
             tuple((np.asarray(x).tobytes(), np.shape(x), np.asarray(x).dtype.str) for x in parts))
@@ -357,6 +352,7 @@ def compiled(core: NormCore) -> tuple[Callable, Callable]:
     (triple masks, reward parameters) baked in rather than passed, since each argument leaf
     costs dispatch time on every step; the cache makes the copies of an environment in a
     vector env compile once. Returns one array (ns, final, reward) instead of three."""
+    # lazy: the NumPy backend runs without JAX
     import jax
     import jax.numpy as jnp
 

@@ -21,6 +21,7 @@ from normrl.adapters.norm_core import (
     resolve_setting,
 )
 from normrl.adapters.norm_spaces import norm_observation_space, with_norms
+from normrl.semantics.automaton import Table
 from normrl.semantics.reference import FULFILLED, VIOLATED
 from normrl.semantics.timeline import write_trajectory
 from normrl.setting import Setting
@@ -88,11 +89,10 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
                 self.single_observation_space, self.num_envs)
         n = self.num_envs
         if backend == "numpy":
-            from normrl.semantics.automaton import Table
-
             self._table = Table(core.advance, core.initial, self._frame, self._finish,
                                 self._describe)
         else:
+            # lazy: the NumPy backend runs without JAX
             import jax
             import jax.numpy as jnp
 
@@ -139,6 +139,7 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             self._state = self._initial
             self._ns[mask] = core.initial_ns
         else:
+            # lazy: the NumPy backend runs without JAX
             import jax
             import jax.numpy as jnp
 

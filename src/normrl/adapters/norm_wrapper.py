@@ -42,6 +42,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from normrl.adapters.action_masks import predicted_action_masks
 from normrl.adapters.norm_core import (
     NO_REWARD,
     LabelingError,
@@ -54,6 +55,7 @@ from normrl.adapters.norm_core import (
 )
 from normrl.adapters.norm_spaces import NORMS_KEY, norm_observation_space, with_norms  # noqa: F401
 from normrl.errors import NormrlError
+from normrl.semantics.automaton import Automaton
 from normrl.semantics.timeline import write_trajectory
 from normrl.setting import Setting
 
@@ -168,8 +170,6 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     def action_masks(self) -> np.ndarray:
         """The actions after which, by ``predict``, no norm would be violated (sb3-contrib's
         MaskablePPO calls this); see :mod:`normrl.adapters.action_masks`."""
-        from normrl.adapters.action_masks import predicted_action_masks
-
         return predicted_action_masks(self)
 
     def record_path(self, episode: int) -> Path:
@@ -218,8 +218,6 @@ def shared_automaton(core: NormCore) -> Any:
     """The NumPy backend's memo of :func:`_numpy_step`, one per setting, reward and agent in
     this process: the copies of an environment in a vector env (SB3's ``DummyVecEnv``, say)
     share what each of them has computed, as the JAX backend shares one compilation."""
-    from normrl.semantics.automaton import Automaton
-
     key = (constants_key(core), core.family, core.agent, core.end_on_adherence,
            core.end_on_violation)
     automaton = _AUTOMATA.get(key)
@@ -233,12 +231,3 @@ _AUTOMATA: dict[tuple, Any] = {}
 
 __all__ = ["LabelingError", "NormCore", "NormWrapper", "NormrlError", "norm_observation_space",
            "resolve_setting", "with_norms"]
-
-
-def __getattr__(name: str) -> Any:
-    # the vector wrapper has its own module; importing it from here keeps working
-    if name in ("NormVectorWrapper", "BatchLabeling"):
-        from normrl.adapters import norm_vector_wrapper
-
-        return getattr(norm_vector_wrapper, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
