@@ -228,8 +228,8 @@ def test_a_deep_copy_of_info_copies_the_inner_entries_and_shares_the_frozen_ones
 
 def test_wrappers_of_one_setting_share_the_numpy_memo():
     """Copies of an env in a vector env compute each transition once between them."""
-    first, second = (NormWrapper(Corridor(), *setting_parts(), labeling=label) for _ in range(2))
-    other = NormWrapper(Corridor(), *setting_parts(), labeling=label, reward="none")
+    first, second = (NormWrapper(GymCorridor(), *setting_parts(), labeling=label) for _ in range(2))
+    other = NormWrapper(GymCorridor(), *setting_parts(), labeling=label, reward="none")
     assert first._automaton is second._automaton
     assert other._automaton is not first._automaton
     first.reset(seed=0)
