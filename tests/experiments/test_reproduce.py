@@ -120,3 +120,30 @@ def test_report_is_for_a_reader_of_the_paper(tmp_path):
     assert [line.split(":**")[0] for line in verdict] == ["- **Setting", "- **Paper", "- **Ours"]
     assert "`exp4-B-abstract` not run" in verdict[2]
     assert "target" not in report.lower()
+
+
+def test_report_safe_table_counts_violations_and_judges_a_shielded_setting_through_it(tmp_path):
+    directory = tmp_path / "shield-restart"
+    directory.mkdir()
+    (directory / "summary.json").write_text(json.dumps(
+        {"config": {"num_envs": 1, "max_steps": 10, "seeds": 2},
+         "training_violations": [[0, 0, 0, 0, 0], [1, 0, 2, 0, 0]]}))
+    # one row of 1,000 episodes per trial: both reach 90 %, only trial 0 reaches 99 %
+    (directory / "metrics.csv").write_text(
+        "seed,env_steps,episode_return,adherence_rate,episodes\n"
+        "0,20,1,0.995,1000\n1,20,1,0.95,1000\n")
+
+    def evaluation(adherence):
+        return {"trials": [{"adherence_rate": a, "mean_length": 30.0, "length_ratio": 1.5,
+                            "norm_violation_rate": [0.0] * 5} for a in adherence],
+                "mean_optimal_length": 20.0}
+
+    (directory / "evaluation.json").write_text(json.dumps(
+        {"evaluation": evaluation([0.5, 0.2]), "shielded": evaluation([1.0, 0.95])}))
+    report = write_report(tmp_path).read_text()
+    row = next(line for line in report.splitlines() if line.startswith("| shield-restart |")
+               and "violations" not in line and "**3**" in line)
+    assert ("| **3** (0-3 per trial) | 20 median (2/2) | 20 median (1/2) | 0.97 (0.95-0.99) | "
+            "0.35 (0.20-0.50) | 0.97 (0.95-1.00) |") in row
+    assert "`shield-restart` Success (2/2)" in report  # judged through the shield it trained with
+    assert "| safe-baseline | restart_after_violation, no shield (baseline) | not run |" in report

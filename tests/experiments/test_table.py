@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import pytest
 
@@ -25,7 +26,7 @@ def test_names_are_unique_and_sources_come_first():
 
 
 def test_experiments_cover_the_paper():
-    assert [e.name for e in EXPERIMENTS] == ["exp1", "exp2", "exp3", "exp4", "beyond"]
+    assert [e.name for e in EXPERIMENTS] == ["exp1", "exp2", "exp3", "exp4", "beyond", "safe"]
     for experiment in EXPERIMENTS:
         assert all(BY_NAME[n].experiment == experiment.name for n in experiment.settings)
         assert set(experiment.plotted) <= set(experiment.settings)
@@ -115,3 +116,22 @@ def test_the_reproduce_parser_does_not_import_jax():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_the_safe_settings_train_exp4s_store_with_the_fast_preset_for_1m_steps():
+    from normrl.experiments.runner import Reproduce
+    from normrl.experiments.table import SAFE_SETTINGS
+
+    reproduce = Reproduce(Path("out"), Budget())  # the paper's budget: preset paper, 4M
+    configs = {s.name: reproduce.train_config(s) for s in SAFE_SETTINGS}
+    for config in configs.values():
+        assert (config.env, config.institution, config.view) == ("Store-v0", "store", "abstract")
+        assert (config.preset, config.total_steps, config.seeds) == ("fast", 1_000_000, 10)
+    assert [(c.reward, c.shield, c.cost_limit) for c in configs.values()] == [
+        ("restart_after_violation", False, ()), ("restart_after_violation", True, ()),
+        ("adherence", True, ()), ("adherence", False, (0.1,))]
+    assert configs["safe-baseline"].num_envs == 128  # the fast preset's, nothing set over it
+    assert (configs["shield-adherence"].entropy, configs["shield-adherence"].gamma) == (
+        0.05, 0.999)
+    assert all(s.shielded_evaluation for s in SAFE_SETTINGS)
+    assert reproduce.train_config(BY_NAME["exp4-B-abstract"]).preset == "paper"

@@ -88,3 +88,23 @@ def test_evaluate_names_the_goods_it_used_and_says_when_none_adheres(source, cap
     # two updates of 8 x 8 steps and a 30-step limit: this policy buys nothing yet
     assert "adherence rate        0.000" in printed
     assert "length / optimum      no adherent episode" in printed
+
+
+def test_evaluate_through_the_shield_commits_no_violation_the_policy_alone_does(source, capsys):
+    import json
+
+    from normrl.cli import main
+    from normrl.experiments.evaluation import evaluate_trials
+
+    argv = ["evaluate", str(source), "--episodes", "64", "--plan", "0", "--stochastic", "--json"]
+    rates = {}
+    for flag in ("--no-shield", "--shield"):
+        assert main([*argv, flag]) == 0
+        result = json.loads(capsys.readouterr().out)
+        assert result["shield"] == (flag == "--shield")
+        rates[flag] = result["norm_violation_rate"]
+    assert sum(rates["--no-shield"]) > 0  # this barely trained policy violates on its own ...
+    assert rates["--shield"] == [0.0] * 3  # ... and never through the shield
+    both = [evaluate_trials(source, episodes=16, plan=0, shield=s) for s in (False, True)]
+    assert [len(e.trials) for e in both] == [2, 2]
+    assert all(rate == 0.0 for t in both[1].trials for rate in t.norm_violation_rate)

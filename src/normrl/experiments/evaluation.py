@@ -59,15 +59,20 @@ def file_sha256(path: Path) -> str:
 
 def evaluate_trials(checkpoint: Path, env: str | None = None, institution: str | None = None,
                     goods: tuple[str, ...] | None = None, episodes: int = 100, seed: int = 0,
-                    greedy: bool = False, plan: int = 32) -> TrialsEvaluation:
+                    greedy: bool = False, plan: int = 32,
+                    shield: bool = False) -> TrialsEvaluation:
     """``episodes`` per trial; the planner runs on ``plan`` episodes in all (spread over the
-    trials), since it is an exact host-side search."""
+    trials), since it is an exact host-side search. ``shield``: the policies act through the
+    one-step shield (their masked actions have probability 0), as ``normrl train --shield``
+    trained them; without it they act as they would deployed unshielded."""
     import jax
 
     from normrl.train.checkpoint import read_header
     from normrl.train.config import TrainConfig
     from normrl.train.evaluate import (MemoryPolicy, check_layout, choose, config_for,
-                                       load_trial_params, planner_optimum, run_episodes)
+                                       load_trial_params, planner_optimum, run_episodes,
+                                       shielded_env, split_mask)
+    from normrl.train.masking import masked_logits
     from normrl.train.networks import initial_memory, policy_step
     from normrl.train.run import make_env
 
@@ -79,13 +84,17 @@ def evaluate_trials(checkpoint: Path, env: str | None = None, institution: str |
                         goods=tuple(goods) if goods else None)
     environment, env_params = make_env(config)
     check_layout(environment, header, checkpoint)
+    actions = environment.num_actions
+    if shield:
+        environment = shielded_env(environment)
 
     def step(obs, key, t, memory):
+        obs, mask = split_mask(obs, actions if shield else 0)
         # obs [trials * episodes, size] -> each trial's network on its own block of episodes
         logits, _, memory = jax.vmap(policy_step)(params, obs.reshape(trials, episodes, -1),
                                                   memory.reshape(trials, episodes, -1))
-        return (choose(logits.reshape(trials * episodes, -1), key, greedy),
-                memory.reshape(trials * episodes, -1))
+        logits = masked_logits(logits.reshape(trials * episodes, -1), mask)
+        return choose(logits, key, greedy), memory.reshape(trials * episodes, -1)
 
     act = MemoryPolicy(lambda count: initial_memory(params, count), step)
 

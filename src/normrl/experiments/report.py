@@ -28,16 +28,19 @@ from normrl.experiments.table import (
     SETTINGS,
     SUMMARY_COLUMNS,
     SUMMARY_ROWS,
+    SAFE,
     Experiment,
     Setting,
+    Training,
 )
-from normrl.train.metrics import steps_to
+from normrl.train.metrics import POOLED_EPISODES_99, steps_to
 
 SUCCESS_ADHERENCE = 0.9
 CRITERION = (
     f"A trial succeeds when at least {SUCCESS_ADHERENCE:.0%} of its final policy's evaluation "
     "episodes adhere (fresh seeded episodes, actions sampled as in training; zero-shot settings "
-    "run the source's policies unchanged), or, for Exp 5, which has no separate evaluation, when "
+    "run the source's policies unchanged, and settings trained with the shield act through it), "
+    "or, for Exp 5, which has no separate evaluation, when "
     f"its final joint training adherence rate is at least {SUCCESS_ADHERENCE:.0%}. A setting is "
     "a **Success** when at least half of its trials succeed (k/n counts them), else **Failed**, "
     "and 'agrees' compares that with the paper's verdict as read from its text and summary "
@@ -82,10 +85,20 @@ class Result(_Verdict):
     """Per trial, the pooled training adherence (:mod:`normrl.experiments.curves`)."""
 
     @property
+    def deployed_key(self) -> str:
+        """The evaluation that decides: through the shield for a setting trained with it."""
+        shielded = isinstance(self.setting, Training) and self.setting.shield
+        return "shielded" if shielded and "shielded" in (self.evaluation or {}) else "evaluation"
+
+    @property
+    def deployed(self) -> dict[str, Any] | None:
+        return None if self.evaluation is None else self.evaluation[self.deployed_key]
+
+    @property
     def successes(self) -> tuple[int, int] | None:
-        if self.evaluation is None:
+        if self.deployed is None:
             return None
-        trials = self.evaluation["evaluation"]["trials"]
+        trials = self.deployed["trials"]
         return sum(t["adherence_rate"] >= SUCCESS_ADHERENCE for t in trials), len(trials)
 
 
@@ -142,11 +155,7 @@ def _millions(steps: float) -> str:
 def _steps_to_90(result: Result) -> str:
     if result.summary is None:
         return "-"
-    reached_all = [steps_to(c, 0.9) for c in result.curves]
-    reached = [s for s in reached_all if s is not None]
-    if not reached:
-        return f"never (0/{len(reached_all)})"
-    return f"{_millions(statistics.median(reached))} median ({len(reached)}/{len(reached_all)})"
+    return _reached(result.curves, 0.9)
 
 
 def _spread(values: list[float]) -> str:
@@ -157,10 +166,10 @@ def _spread(values: list[float]) -> str:
     return f"{statistics.mean(values):.2f} ({min(values):.2f}-{max(values):.2f})"
 
 
-def _length_ratio(result: Result) -> str:
-    if result.evaluation is None:
+def _length_ratio(result: Result, key: str = "evaluation") -> str:
+    if result.evaluation is None or key not in result.evaluation:
         return "-"
-    evaluation = result.evaluation["evaluation"]
+    evaluation = result.evaluation[key]
     ratios = [t["length_ratio"] for t in evaluation["trials"] if t["length_ratio"] is not None]
     if not ratios:
         return "no adherent planned episode"
@@ -199,12 +208,57 @@ def _settings_table(results: dict[str, Result]) -> list[str]:
     for result in results.values():
         s = result.setting
         trained = [f for f in map(final, result.curves) if f is not None]
-        evaluated = ([t["adherence_rate"] for t in result.evaluation["evaluation"]["trials"]]
-                     if result.evaluation else [])
+        evaluated = ([t["adherence_rate"] for t in result.deployed["trials"]]
+                     if result.deployed else [])
         paper = {True: "Success", False: "Failed", None: "-"}[s.paper.success]
         lines.append(f"| {s.name} | {s.label} | {s.paper.text} | {paper} | {result.verdict()} | "
                      f"{_agrees(result)} | {_steps_to_90(result)} | {_spread(trained)} | "
-                     f"{_spread(evaluated)} | {_length_ratio(result)} |")
+                     f"{_spread(evaluated)} | {_length_ratio(result, result.deployed_key)} |")
+    return lines
+
+
+def _reached(curves: list[list[dict[str, float]]], threshold: float) -> str:
+    reached_all = [steps_to(c, threshold) for c in curves]
+    reached = [s for s in reached_all if s is not None]
+    if not reached:
+        return f"never (0/{len(reached_all)})"
+    return f"{_millions(statistics.median(reached))} median ({len(reached)}/{len(reached_all)})"
+
+
+def _evaluated(result: Result, key: str) -> str:
+    if result.evaluation is None or key not in result.evaluation:
+        return "-"
+    return _spread([t["adherence_rate"] for t in result.evaluation[key]["trials"]])
+
+
+def _violations(summary: dict[str, Any]) -> str:
+    """Violations committed in training: all trials together, and the trials' range."""
+    per_trial = [sum(counts) for counts in summary.get("training_violations", [])]
+    if not per_trial:
+        return "-"
+    return f"**{sum(per_trial):,}** ({min(per_trial):,}-{max(per_trial):,} per trial)"
+
+
+def _safe_table(out: Path, results: dict[str, Result]) -> list[str]:
+    """The safe-exploration figures of the settings of :data:`SAFE`: violations committed in
+    training, steps to 90 % and 99 % (pooled over 1,000 episodes, as ``steps_to_99``),
+    evaluated adherence and length without and with the shield."""
+    lines = ["", "| setting | what | violations in training (all trials) | steps to 90 % | "
+             "steps to 99 % | final training adherence | evaluated adherence, no shield | "
+             "with the shield | length / optimum, no shield | with the shield |",
+             "|---" * 10 + "|"]
+    for name in SAFE.settings:
+        result = results[name]
+        if result.summary is None:
+            lines.append(f"| {name} | {result.setting.label} | not run |" + " - |" * 7)
+            continue
+        pooled = pool_trials(read_rows(out / name), result.summary, enough=POOLED_EPISODES_99)
+        trained = [f for f in map(final, result.curves) if f is not None]
+        lines.append(
+            f"| {name} | {result.setting.label} | {_violations(result.summary)} | "
+            f"{_reached(result.curves, 0.9)} | {_reached(pooled, 0.99)} | {_spread(trained)} | "
+            f"{_evaluated(result, 'evaluation')} | {_evaluated(result, 'shielded')} | "
+            f"{_length_ratio(result)} | {_length_ratio(result, 'shielded')} |")
     return lines
 
 
@@ -335,6 +389,8 @@ def write_report(out: str | Path) -> Path:
             lines += [f"![{experiment.title}](figures/{experiment.name}.png)", ""]
         lines += _verdict_lines(experiment.description, experiment.paper,
                                 _ours(experiment, results))
+        if experiment is SAFE:
+            lines += _safe_table(out, results)
     lines += _exp5_lines(out, exp5)
     lines += ["", "## Settings", ""] + _settings_table(results) + [_exp5_row(exp5)]
     path = out / "REPORT.md"

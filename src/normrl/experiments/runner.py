@@ -77,9 +77,11 @@ class Reproduce:
         source = str(self.out / setting.init_from / CHECKPOINT) if setting.init_from else ""
         explicit: dict[str, Any] = {
             "env": setting.env, "institution": setting.institution, "view": setting.view,
-            "reward": setting.reward, "goods": setting.goods, "preset": self.budget.preset,
+            "reward": setting.reward, "goods": setting.goods,
+            "preset": setting.preset or self.budget.preset,
             "seeds": self.budget.seeds, "total_steps": setting.budget(self.budget.steps),
             "out": str(self.out / setting.name), "init_from": source}
+        explicit.update(setting.config)
         explicit.update(self.budget.overrides)
         config = with_preset(TrainConfig(**explicit), set(explicit))
         if "log_every" not in explicit:
@@ -147,6 +149,9 @@ class Reproduce:
         checkpoint = self.out / source / CHECKPOINT
         wanted = {"episodes": self.budget.episodes, "greedy": self.budget.greedy,
                   "plan": self.budget.plan, "source": source}
+        both = isinstance(setting, Training) and setting.shielded_evaluation
+        if both:  # "evaluation" without the shield, "shielded" through it
+            wanted["with_shield"] = True
         if path.exists():
             kept = json.loads(path.read_text())
             if ({k: kept.get(k) for k in wanted} == wanted
@@ -158,12 +163,15 @@ class Reproduce:
         self.log(f"[{setting.name}] evaluating {source}'s policy "
                  f"({self.budget.episodes} episodes per trial)")
         start = time.perf_counter()
-        evaluation = evaluate_trials(checkpoint, env=where, institution=institution,
-                                     goods=goods, episodes=self.budget.episodes,
-                                     greedy=self.budget.greedy, plan=self.budget.plan)
+        def run(shield: bool):
+            return evaluate_trials(checkpoint, env=where, institution=institution, goods=goods,
+                                   episodes=self.budget.episodes, greedy=self.budget.greedy,
+                                   plan=self.budget.plan, shield=shield).to_json()
+
+        evaluations = {"evaluation": run(False), **({"shielded": run(True)} if both else {})}
         directory.mkdir(parents=True, exist_ok=True)
         write_json_atomic(path, {**wanted, "seconds": time.perf_counter() - start,
-                                 "evaluation": evaluation.to_json()})
+                                 **evaluations})
         return "evaluate"
 
     def _sha(self, source: str) -> str:

@@ -9,7 +9,7 @@ policy of another (training) setting somewhere else: a new grounding or another 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import Any, Literal, TypeAlias
 
 from normrl._names import ITEMS_13, View
 from normrl._names import RewardFamily as Reward
@@ -48,6 +48,16 @@ class Training:
     """The step count is part of the setting (B2's 200k fine-tuning): --steps only caps it."""
     init_from: str = ""
     """Name of the setting whose final policy this one starts from ('' for scratch)."""
+    preset: Literal["paper", "fast"] | None = None
+    """The setting's own PPO preset (None: the reproduce budget's)."""
+    config: tuple[tuple[str, Any], ...] = ()
+    """TrainConfig fields the setting sets over its preset (--shield, --cost-limit, ...)."""
+    shielded_evaluation: bool = False
+    """Evaluate the final policy with the shield as well as without it."""
+
+    @property
+    def shield(self) -> bool:
+        return bool(dict(self.config).get("shield", False))
 
     def budget(self, steps: int | None) -> int:
         if steps is None:
@@ -186,6 +196,46 @@ SUMMARY_ROWS: tuple[tuple[str, dict[str, tuple[str, tuple[str, ...]]]], ...] = (
                                      "beyond": ("-", ("beyond-random-heldout",
                                                       "beyond-single-heldout"))}),
 )
+
+# -- beyond the paper: norms that prevent violations (the shield, PPO-Lagrangian) ----------
+# Store-v0, the 5-norm institution, abstract view, fast preset, 1M steps per trial, whatever
+# the reproduce budget's preset and steps (--steps still sets the steps).
+SAFE_STEPS = 1_000_000
+SAFE_COST_LIMIT = 0.1
+"""PPO-Lagrangian's limit: violations per episode (a tenth, the 90 % success criterion)."""
+SAFE_ADHERENCE_SHIELD: tuple[tuple[str, Any], ...] = (("shield", True), ("entropy", 0.05),
+                                                     ("gamma", 0.999))
+"""The adherence reward with the shield: its overrides of the fast preset. It pays only at the
+end of a whole adherent episode, hundreds of steps away in a random one; a stronger entropy
+bonus keeps the policy exploring until the first are found, and a longer horizon carries
+their reward back to the steps that led there (docs/experiments.md)."""
+_SAFE = Finding("not in the paper", None)
+
+
+def _safe(name: str, label: str, reward: Reward, **config: Any) -> Training:
+    return _store(name, "safe", label, "abstract", reward, _SAFE, institution="store",
+                  steps=SAFE_STEPS, preset="fast", config=tuple(config.items()),
+                  shielded_evaluation=True)
+
+
+SAFE_SETTINGS: tuple[Training, ...] = (
+    _safe("safe-baseline", "restart_after_violation, no shield (baseline)",
+          "restart_after_violation"),
+    _safe("shield-restart", "restart_after_violation + shield", "restart_after_violation",
+          shield=True),
+    _safe("shield-adherence", "adherence + shield", "adherence", **dict(SAFE_ADHERENCE_SHIELD)),
+    _safe("lagrangian-adherence", f"adherence + PPO-Lagrangian (cost limit {SAFE_COST_LIMIT})",
+          "adherence", cost_limit=(SAFE_COST_LIMIT,)),
+)
+SAFE = Experiment(
+    "safe", "Beyond the paper: norms that prevent violations",
+    tuple(s.name for s in SAFE_SETTINGS), tuple(s.name for s in SAFE_SETTINGS),
+    "13-item store with the 5-norm institution, abstract view, fast preset, 1M steps per trial: "
+    "the one-step shield (masked PPO) with shaping B and with the adherence reward, the "
+    "adherence reward under PPO-Lagrangian, against shaping B without either.",
+    "not in the paper; it asks how many violations learning the task costs")
+SETTINGS += SAFE_SETTINGS
+EXPERIMENTS += (SAFE,)
 
 BY_NAME: dict[str, Setting] = {s.name: s for s in SETTINGS}
 EXPERIMENT_BY_NAME: dict[str, Experiment] = {e.name: e for e in EXPERIMENTS}

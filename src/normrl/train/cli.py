@@ -57,6 +57,10 @@ def add_evaluate_parser(subparsers) -> None:
     parser.add_argument("--trial", type=int, default=None,
                         help="which trained seed (default: the best final adherence)")
     parser.add_argument("--stochastic", action="store_true", help="sample actions")
+    parser.add_argument("--shield", action=argparse.BooleanOptionalAction, default=False,
+                        help="act through the one-step shield: actions after which a norm "
+                             "would be violated are never chosen (default: off, the policy as "
+                             "deployed without one)")
     parser.add_argument("--plan", type=int, default=20,
                         help="episodes to run the exact planner on for the optimality ratio "
                              "(0: none; default: 20)")
@@ -77,15 +81,21 @@ def run_evaluate(args) -> int:
                         goods=tuple(args.goods) if args.goods else None)
     env, env_params = make_env(config)
     check_layout(env, header, args.checkpoint)
+    actions = env.num_actions if args.shield else 0
+    if args.shield:
+        from normrl.train.evaluate import shielded_env
+
+        env = shielded_env(env)
     optimum = planner_optimum(env, env_params, args.plan) if args.plan > 0 else None
-    act = network_policy(params, greedy=not args.stochastic)
+    act = network_policy(params, greedy=not args.stochastic, shielded_actions=actions)
     result = evaluate(env, env_params, act, args.episodes, args.seed, optimum=optimum,
                       max_steps=config.max_steps)
     if args.json:
-        print(json.dumps(result.to_json()))
+        print(json.dumps({**result.to_json(), "shield": args.shield}))
         return 0
     print(f"{config.env} ({config.view} view, {config.institution}, "
-          f"Goods {goods_grounding(env, config)}), {result.episodes} episodes")
+          f"Goods {goods_grounding(env, config)}), {result.episodes} episodes"
+          + (", through the shield" if args.shield else ""))
     print(f"  adherence rate        {result.adherence_rate:.3f}")
     print(f"  mean episode length   {result.mean_length:.1f}")
     if result.length_ratio is not None:

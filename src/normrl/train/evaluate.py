@@ -22,6 +22,7 @@ from normrl.semantics.reference import VIOLATED
 from normrl.train.checkpoint import (CheckpointError, check_against_run, load_checkpoint,
                                      read_header)
 from normrl.train.config import TrainConfig
+from normrl.train.masking import masked_logits
 from normrl.train.networks import initial_memory, policy_step
 from normrl.train.ppo import init_vmapped
 from normrl.train.trainer import trainer_for
@@ -115,12 +116,31 @@ def choose(logits: jax.Array, key: jax.Array, greedy: bool) -> jax.Array:
     return jnp.argmax(logits, -1) if greedy else jax.random.categorical(key, logits)
 
 
-def network_policy(params: dict, greedy: bool = True) -> MemoryPolicy:
-    """An actor-critic network's policy (recurrent or feed-forward): argmax or sampled."""
+def network_policy(params: dict, greedy: bool = True, shielded_actions: int = 0) -> MemoryPolicy:
+    """An actor-critic network's policy (recurrent or feed-forward): argmax or sampled. With
+    ``shielded_actions`` (the action count) it plays a :func:`shielded_env`: the observation's
+    last entries are the shield's mask, and masked actions are never chosen."""
     def step(obs, key, t, memory):
+        obs, mask = split_mask(obs, shielded_actions)
         logits, _, memory = policy_step(params, obs, memory)
-        return choose(logits, key, greedy), memory
+        return choose(masked_logits(logits, mask), key, greedy), memory
     return MemoryPolicy(lambda episodes: initial_memory(params, episodes), step)
+
+
+def shielded_env(env):
+    """``env`` with the one-step shield's mask (0/1, one per action) after its observation,
+    for a policy that acts through the shield (:func:`network_policy`, :func:`split_mask`)."""
+    from normrl.functional.shield import Shielded
+
+    return Shielded(env, observe=True)
+
+
+def split_mask(obs: jax.Array, actions: int) -> tuple[jax.Array, Any]:
+    """``(observation, mask)`` of a :func:`shielded_env`'s observation (``actions`` 0: the
+    observation as it is and no mask)."""
+    if not actions:
+        return obs, ()
+    return obs[..., :-actions], obs[..., -actions:] > 0.5
 
 
 def plan_policy(plans: np.ndarray):
