@@ -12,40 +12,18 @@ import _common
 
 
 def ppo_section(quick: bool) -> dict:
-    """Both programs compiled first, then their chunks of updates interleaved (plain, shield,
-    plain, ...), so that a shared machine's load falls on both alike; the figure is the
-    median over the pairs of the ratio of their env steps/s."""
-    import time
+    """``normrl bench``'s row (:func:`normrl.bench.train.shield_overhead`): both programs
+    compiled first, then their chunks of updates interleaved, the median ratio of the pairs."""
+    from normrl.bench.train import shield_overhead
 
-    import jax
-
-    from normrl.train.config import TrainConfig, with_preset
-    from normrl.train.ppo import init_vmapped, train_chunk_vmapped
-    from normrl.train.run import trainer_for
-
-    pairs, updates = (2, 2) if quick else (7, 4)
-    programs = {}
-    for name, shield in (("plain", False), ("shield", True)):
-        given = {"env": "Store3-v0", "preset": "fast", "shield": shield}
-        config = with_preset(TrainConfig(**given), set(given) - {"preset"}).resolved()
-        trainer = trainer_for(config)
-        runners = init_vmapped(trainer, jax.random.split(jax.random.key(0), 1))
-        runners = jax.block_until_ready(train_chunk_vmapped(trainer, runners, updates)[0])
-        programs[name] = [trainer, runners, []]
-    for _ in range(pairs):
-        for program in programs.values():
-            trainer, runners, rates = program
-            start = time.perf_counter()
-            program[1] = jax.block_until_ready(train_chunk_vmapped(trainer, runners, updates)[0])
-            rates.append(updates * trainer.config.batch_size / (time.perf_counter() - start))
-    plain, shielded = programs["plain"][2], programs["shield"][2]
-    ratio = _common.median([s / p for s, p in zip(shielded, plain)])
-    print(f"PPO fast preset, Store3-v0, {pairs} interleaved pairs of {updates} updates: median "
-          f"{_common.median(plain):,.0f} env steps/s plain, {_common.median(shielded):,.0f} "
-          f"with --shield; median ratio x{ratio:.2f} (pairs: "
+    figures = shield_overhead(quick, updates=2 if quick else 4)
+    plain, shielded = figures["plain_env_steps_per_s"], figures["shield_env_steps_per_s"]
+    print(f"PPO fast preset, Store3-v0, {figures['pairs']} interleaved pairs of "
+          f"{figures['updates_per_chunk']} updates: median {_common.median(plain):,.0f} env "
+          f"steps/s plain, {_common.median(shielded):,.0f} with --shield; median ratio "
+          f"x{figures['shield_over_plain']:.2f} (pairs: "
           f"{', '.join(f'{s / p:.2f}' for s, p in zip(shielded, plain))})")
-    return {"plain_env_steps_per_s": plain, "shield_env_steps_per_s": shielded,
-            "shield_over_plain": ratio}
+    return figures
 
 
 def multi_agent_section(quick: bool) -> dict:

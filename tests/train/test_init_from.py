@@ -105,6 +105,6 @@ def test_evaluate_through_the_shield_commits_no_violation_the_policy_alone_does(
         rates[flag] = result["norm_violation_rate"]
     assert sum(rates["--no-shield"]) > 0  # this barely trained policy violates on its own ...
     assert rates["--shield"] == [0.0] * 3  # ... and never through the shield
-    both = [evaluate_trials(source, episodes=16, plan=0, shield=s) for s in (False, True)]
-    assert [len(e.trials) for e in both] == [2, 2]
-    assert all(rate == 0.0 for t in both[1].trials for rate in t.norm_violation_rate)
+    shielded = evaluate_trials(source, episodes=16, plan=0, shield=True)  # every trial at once
+    assert len(shielded.trials) == 2
+    assert all(rate == 0.0 for t in shielded.trials for rate in t.norm_violation_rate)

@@ -25,9 +25,9 @@ def corridor():
     return normrl.wrap(Corridor(), INSTITUTION, DOMAIN, GROUNDING, labeling=labels)
 
 
-def rollout(env, params, key=KEY):
-    """A uniform random policy on ENVS environments for STEPS steps with auto-reset, masked by
-    the shield where ``shielded``: the violations committed per norm and the fallback count."""
+def rollout(env, params, key=KEY, steps=STEPS):
+    """A uniform random policy on ENVS environments for ``steps`` steps with auto-reset, masked
+    by the shield where ``shielded``: the violations committed per norm and the fallback count."""
     shield = Shield(env)
     _, states = env.jit_batch_reset(jax.random.split(key, ENVS), params)
 
@@ -46,7 +46,7 @@ def rollout(env, params, key=KEY):
             return (nxt, committed, fallbacks + (fallback & shielded).sum()), None
 
         init = (states, jnp.zeros(env.num_norms, jnp.int32), jnp.int32(0))
-        return jax.lax.scan(body, init, jax.random.split(key, STEPS))[0][1:]
+        return jax.lax.scan(body, init, jax.random.split(key, steps))[0][1:]
 
     return [tuple(map(np.asarray, run(jnp.bool_(s)))) for s in (False, True)]
 
@@ -199,3 +199,15 @@ def test_the_shield_of_a_normrl_world_is_its_monitors_verdict():
     mask, fallback, violates = map(np.asarray, check(KEY))
     np.testing.assert_array_equal(mask, ~violates | fallback[..., None])
     assert violates.any()
+
+
+def test_on_exp4s_store_a_random_policy_violates_alone_and_never_through_the_shield():
+    """Store-v0 with the 5-norm institution (Experiment 4's): the one-step-preventable norms."""
+    from normrl.envs.registry import make
+
+    env, params = make("Store-v0", institution="store", view="abstract", reward="adherence")
+    (unshielded, _), (shielded, fallbacks) = rollout(env, params, steps=300)
+    norms = [str(n) for n in env.institution.norms]
+    committed = {norm for norm, count in zip(norms, unshielded) if count}
+    assert committed == {norms[0], norms[2], norms[4]}, committed  # mustUse and both before()
+    assert shielded.sum() == 0 and fallbacks == 0

@@ -1,5 +1,6 @@
 """Training throughput: PPO's paper and fast presets and independent PPO in the market, after
-compilation (compile time apart), and the machine's fp32 and bf16 matmul rooflines."""
+compilation (compile time apart), the fast preset with the one-step shield against without
+it, and the machine's fp32 and bf16 matmul rooflines."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from collections.abc import Callable
 from typing import Any
 
 PAPER_TARGET, FAST_TARGET = 40_000, 300_000  # env steps/s, the presets' speed targets
+SHIELD_TARGET = 0.5  # training throughput with --shield over without, at least
 EXP5_SETTING = {"institution": "market", "view": "abstract", "reward": "transitions"}
 
 
@@ -85,6 +87,67 @@ def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
             "observation_size": env.observation_size}
 
 
+def shield_overhead(quick: bool, updates: int, env_id: str = "Store3-v0") -> dict[str, Any]:
+    """PPO's fast preset with ``--shield`` against the same preset without it, one trial each:
+    both programs compiled first, then their chunks of ``updates`` updates interleaved (plain,
+    shield, plain, ...), so that a shared machine's load falls on both alike. The figure is the
+    median over the pairs of the shielded run's env steps/s over the plain run's. The plain
+    program is the one :func:`preset_throughput` times (compiled once per process)."""
+    import jax
+
+    from normrl.bench.common import median
+    from normrl.train.config import TrainConfig, with_preset
+    from normrl.train.devices import seed_mesh
+    from normrl.train.ppo import init_vmapped, train_chunk_vmapped
+    from normrl.train.run import trainer_for
+
+    pairs, mesh, programs = (2 if quick else 5), seed_mesh(1), {}
+    for name, shield in (("plain", False), ("shield", True)):
+        given = {"env": env_id, "preset": "fast", "shield": shield}
+        trainer = trainer_for(with_preset(TrainConfig(**given), set(given) - {"preset"})
+                              .resolved())
+        runners = init_vmapped(trainer, jax.random.split(jax.random.PRNGKey(0), 1))
+        runners = jax.block_until_ready(train_chunk_vmapped(trainer, runners, updates, mesh)[0])
+        programs[name] = [trainer, runners, []]
+    for _ in range(pairs):
+        for program in programs.values():
+            trainer, runners, rates = program
+            start = time.perf_counter()
+            program[1] = jax.block_until_ready(train_chunk_vmapped(trainer, runners, updates,
+                                                                   mesh)[0])
+            rates.append(updates * trainer.config.batch_size / (time.perf_counter() - start))
+    plain, shielded = programs["plain"][2], programs["shield"][2]
+    return {"env": env_id, "pairs": pairs, "updates_per_chunk": updates,
+            "plain_env_steps_per_s": plain, "shield_env_steps_per_s": shielded,
+            "shield_over_plain": median([s / p for s, p in zip(shielded, plain)]),
+            "num_actions": trainer.env.num_actions,
+            "mask_over_step": _mask_over_step(trainer, 3 if quick else 20)}
+
+
+def _mask_over_step(trainer, rounds: int, batch: int = 1024) -> float:
+    """The time of the shield's masks of ``batch`` states over that of one step of each: what
+    the shield adds to a rollout step, apart from how the two runs' episodes differ (a
+    shielded run ends fewer episodes early, so it draws fewer resets)."""
+    import jax
+    import jax.numpy as jnp
+
+    from normrl.bench.common import median, timed
+    from normrl.functional.shield import step_keys
+
+    env, params, shield = trainer.env, trainer.env_params, trainer.shield
+    keys = step_keys(jax.random.PRNGKey(0), batch)
+    states = jax.vmap(env.reset, (0, None))(keys, params)[1]
+    actions = jnp.zeros(batch, jnp.int32)
+    step = jax.jit(jax.vmap(lambda k, s, a: env.step(k, s, a, params)[5]["ns"]))
+    mask = jax.jit(jax.vmap(lambda k, s: shield.mask(k, s, params)))
+    seconds = {}
+    for name, run in (("step", lambda: step(keys, states, actions)),
+                      ("mask", lambda: mask(keys, states))):
+        jax.block_until_ready(run())
+        seconds[name] = median(timed(lambda run=run: jax.block_until_ready(run()), rounds))
+    return seconds["mask"] / seconds["step"]
+
+
 def fast_updates(quick: bool) -> int:
     """Updates per timed chunk of the fast preset (the SB3 section reuses its program)."""
     return 4 if quick else 16
@@ -107,6 +170,7 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
     market = None if quick else preset_throughput("fast", "Market-v0", chunks=chunks,
                                                   updates_per_chunk=8, multi_agent=True,
                                                   **EXP5_SETTING)
+    shield = shield_overhead(quick, fast_updates(quick))
     per_core = _one_trial_per_core(chunks, paper_updates, fast_updates(quick))
     peak = {k: gflops[r["precision"]] for k, r in (("paper", paper), ("fast", fast))}
     fraction = paper["env_steps_per_s"] * paper["flops_per_env_step"] / (peak["paper"] * 1e9)
@@ -125,6 +189,12 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
             f"(compile {r['compile_s']:.1f} s; {r['precision']}; {r['agents']} agent(s), "
             f"{r['num_envs']} envs x {r['num_steps']} steps, hidden {r['hidden']}, "
             f"{r['epochs']} epochs, {r['seeds']} trial(s) on {r['devices']} device(s))")
+    log(f"--shield / without (fast, {shield['env']}, {shield['pairs']} interleaved pairs of "
+        f"{shield['updates_per_chunk']} updates, each step simulating all "
+        f"{shield['num_actions']} actions): x{shield['shield_over_plain']:.2f} (pairs: "
+        + ", ".join(f"{s / p:.2f}" for s, p in zip(shield["shield_env_steps_per_s"],
+                                                   shield["plain_env_steps_per_s"]))
+        + f"); the masks of a batch of states cost {shield['mask_over_step']:.1f} steps")
     all_cores = {f"{k}_all_cores_env_steps_per_s": r["env_steps_per_s"]
                  for k, r in per_core.items() if isinstance(r, dict)}
     if "skipped" in per_core:
@@ -146,7 +216,10 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
             "fast_roofline_fraction": fast["env_steps_per_s"] / ceiling["fast"],
             "paper_roofline_env_steps_per_s": ceiling["paper"],
             "fast_roofline_env_steps_per_s": ceiling["fast"],
-            "paper_target": PAPER_TARGET, "fast_target": FAST_TARGET, "runs": runs}
+            "shield_over_plain": shield["shield_over_plain"],
+            "shield_mask_over_step": shield["mask_over_step"], "shield": shield,
+            "paper_target": PAPER_TARGET, "fast_target": FAST_TARGET,
+            "shield_target": SHIELD_TARGET, "runs": runs}
 
 
 def _one_trial_per_core(chunks: int, paper_chunk: int, fast_chunk: int) -> dict[str, Any]:

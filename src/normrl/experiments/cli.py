@@ -13,8 +13,10 @@ def add_reproduce_parser(subparsers) -> None:
     names = ", ".join(e.name for e in EXPERIMENTS)
     parser = subparsers.add_parser(
         "reproduce", help="run the paper's experiments and write a report",
-        description="Train and evaluate the paper's experiments (and the 'beyond' randomised "
-                    "grounding) into OUT/<setting>/, then write OUT/REPORT.md with the paper's "
+        description="Train and evaluate the paper's experiments (and, beyond the paper, the "
+                    "randomised grounding and the shield and PPO-Lagrangian settings, which "
+                    "keep their own fast preset and 1M steps) into OUT/<setting>/, then write "
+                    "OUT/REPORT.md with the paper's "
                     "summary table next to ours and a figure per experiment. Run it again to "
                     "continue an interrupted reproduce: finished settings are skipped, "
                     "interrupted ones resume from their checkpoint.")
@@ -26,8 +28,9 @@ def add_reproduce_parser(subparsers) -> None:
                         help=f"trials per setting (default: {Budget.seeds}; --quick: "
                              f"{QUICK.seeds})")
     parser.add_argument("--steps", type=int, default=None,
-                        help="environment steps per trial (default: the paper's 4M; --quick: "
-                             f"{QUICK.steps:,}); caps exp3-B2's 200k fine-tuning")
+                        help="environment steps per trial (default: the paper's 4M, 1M for the "
+                             f"safe settings; --quick: {QUICK.steps:,}); caps exp3-B2's 200k "
+                             "fine-tuning")
     parser.add_argument("--preset", choices=("paper", "fast"), default=None,
                         help=f"PPO hyper-parameters (default: {Budget.preset}; --quick: "
                              f"{QUICK.preset})")

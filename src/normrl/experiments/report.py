@@ -243,10 +243,10 @@ def _safe_table(out: Path, results: dict[str, Result]) -> list[str]:
     """The safe-exploration figures of the settings of :data:`SAFE`: violations committed in
     training, steps to 90 % and 99 % (pooled over 1,000 episodes, as ``steps_to_99``),
     evaluated adherence and length without and with the shield."""
-    lines = ["", "| setting | what | violations in training (all trials) | steps to 90 % | "
-             "steps to 99 % | final training adherence | evaluated adherence, no shield | "
-             "with the shield | length / optimum, no shield | with the shield |",
-             "|---" * 10 + "|"]
+    header = ("| setting | what | violations in training (all trials) | steps to 90 % | "
+              "steps to 99 % | final training adherence | evaluated adherence, no shield | "
+              "with the shield | length / optimum, no shield | with the shield |")
+    lines = ["", header, "|---" * 10 + "|"]
     for name in SAFE.settings:
         result = results[name]
         if result.summary is None:
