@@ -82,3 +82,11 @@ def test_a_cost_limit_that_is_not_a_number_is_refused_by_the_parser(capsys, tmp_
         main(["train", "--cost-limit", "abc", "--out", str(tmp_path)])
     assert exit_info.value.code == 2
     assert "argument --cost-limit: invalid float value: 'abc'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flags", [{"shield": True}, {"cost_limit": (0.1,)}])
+def test_the_multi_agent_trainer_refuses_the_shield_and_the_cost_limit(flags):
+    from normrl.train.ippo import IPPO
+
+    with pytest.raises(NormrlError, match="--shield and --cost-limit are for single-agent"):
+        IPPO(TrainConfig(**flags), env=None, env_params=None)  # refused before the env is read

@@ -69,6 +69,10 @@ class IPPO:
         if config.recurrent:
             raise NormrlError("--recurrent is for single-agent training; the multi-agent "
                               "trainer (Exp 5) has feed-forward policies only")
+        if config.shield or config.cost_limit:
+            raise NormrlError("--shield and --cost-limit are for single-agent training; the "
+                              "multi-agent trainer (Exp 5) neither shields nor constrains its "
+                              "agents (normrl.functional.Shield.agent_masks gives the masks)")
         from normrl.envs.log import logged
 
         env = logged(env)
