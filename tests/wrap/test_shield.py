@@ -128,21 +128,23 @@ def test_a_violation_only_a_longer_look_ahead_avoids_is_allowed_counted_and_repo
 
 
 def test_shielded_puts_the_mask_in_info_and_the_observation_through_autoreset():
-    env = Shielded(corridor(), observe=True)
+    env, walkers = Shielded(corridor(), observe=True), 32
     params = env.default_params()
-    obs, states = env.jit_batch_reset(jax.random.split(KEY, 8), params)
-    assert obs.shape == (8, env.observation_size) == (8, Corridor.observation_size + 4)
-    np.testing.assert_array_equal(np.asarray(obs[:, -4:]), np.tile([1, 1, 1, 0], (8, 1)))
+    obs, states = env.jit_batch_reset(jax.random.split(KEY, walkers), params)
+    assert obs.shape == (walkers, env.observation_size) == (walkers, Corridor.observation_size + 4)
+    np.testing.assert_array_equal(np.asarray(obs[:, -4:]), np.tile([1, 1, 1, 0], (walkers, 1)))
+    plain, _ = corridor().jit_batch_reset(jax.random.split(KEY, walkers), params)
+    np.testing.assert_array_equal(np.asarray(obs[:, :-4]), np.asarray(plain))  # same episodes
     for t in range(22):  # past the 20-step limit: the episodes restart
         obs, states, *_, info = env.jit_batch_step(jax.random.key(t), states,
-                                                   jnp.full(8, TAKE), params)
+                                                   jnp.full(walkers, TAKE), params)
     assert (np.asarray(states.inner.t) == 2).all()
     np.testing.assert_array_equal(np.asarray(obs[:, -4:], bool), np.asarray(states.action_mask))
     # the new episode's mask: pay only for the walkers that took the goods in it
     held = np.asarray(states.inner.held) > 0
     assert held.any() and not held.all()
     np.testing.assert_array_equal(np.asarray(obs[:, -1], bool), held)
-    assert info["action_mask"].shape == (8, 4)
+    assert info["action_mask"].shape == (walkers, 4)
 
 
 def test_agent_masks_and_joint_masks_of_two_walkers():

@@ -159,14 +159,16 @@ class Shielded(Environment):
     def _obs(self, obs, mask):
         return jnp.concatenate([obs, mask.astype(obs.dtype)], -1) if self.observe else obs
 
+    # the wrapped env gets the keys it would get unwrapped (the same episodes); the mask
+    # simulates with a key of its own
     def reset(self, key, params):
-        mask_key, key = jax.random.split(key)
+        mask_key = jax.random.fold_in(key, 1)
         obs, inner = self.env.reset(key, params)
         mask, fallback = self.shield.mask(mask_key, inner, params)
         return self._obs(obs, mask), ShieldedState(inner, mask, fallback.astype(jnp.int32))
 
     def step(self, key, state: ShieldedState, action, params):
-        mask_key, key = jax.random.split(key)
+        mask_key = jax.random.fold_in(key, 1)
         obs, inner, reward, terminated, truncated, info = self.env.step(key, state.inner, action,
                                                                         params)
         mask, fallback = self.shield.mask(mask_key, inner, params)
