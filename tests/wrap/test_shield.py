@@ -25,9 +25,9 @@ def corridor():
     return normrl.wrap(Corridor(), INSTITUTION, DOMAIN, GROUNDING, labeling=labels)
 
 
-def rollout(env, params, key=KEY):
-    """A uniform random policy on ENVS environments for STEPS steps with auto-reset, masked by
-    the shield where ``shielded``: the violations committed per norm and the fallback count."""
+def rollout(env, params, key=KEY, steps=STEPS):
+    """A uniform random policy on ENVS environments for ``steps`` steps with auto-reset, masked
+    by the shield where ``shielded``: the violations committed per norm and the fallback count."""
     shield = Shield(env)
     _, states = env.jit_batch_reset(jax.random.split(key, ENVS), params)
 
@@ -46,7 +46,7 @@ def rollout(env, params, key=KEY):
             return (nxt, committed, fallbacks + (fallback & shielded).sum()), None
 
         init = (states, jnp.zeros(env.num_norms, jnp.int32), jnp.int32(0))
-        return jax.lax.scan(body, init, jax.random.split(key, STEPS))[0][1:]
+        return jax.lax.scan(body, init, jax.random.split(key, steps))[0][1:]
 
     return [tuple(map(np.asarray, run(jnp.bool_(s)))) for s in (False, True)]
 
@@ -128,21 +128,23 @@ def test_a_violation_only_a_longer_look_ahead_avoids_is_allowed_counted_and_repo
 
 
 def test_shielded_puts_the_mask_in_info_and_the_observation_through_autoreset():
-    env = Shielded(corridor(), observe=True)
+    env, walkers = Shielded(corridor(), observe=True), 32
     params = env.default_params()
-    obs, states = env.jit_batch_reset(jax.random.split(KEY, 8), params)
-    assert obs.shape == (8, env.observation_size) == (8, Corridor.observation_size + 4)
-    np.testing.assert_array_equal(np.asarray(obs[:, -4:]), np.tile([1, 1, 1, 0], (8, 1)))
+    obs, states = env.jit_batch_reset(jax.random.split(KEY, walkers), params)
+    assert obs.shape == (walkers, env.observation_size) == (walkers, Corridor.observation_size + 4)
+    np.testing.assert_array_equal(np.asarray(obs[:, -4:]), np.tile([1, 1, 1, 0], (walkers, 1)))
+    plain, _ = corridor().jit_batch_reset(jax.random.split(KEY, walkers), params)
+    np.testing.assert_array_equal(np.asarray(obs[:, :-4]), np.asarray(plain))  # same episodes
     for t in range(22):  # past the 20-step limit: the episodes restart
         obs, states, *_, info = env.jit_batch_step(jax.random.key(t), states,
-                                                   jnp.full(8, TAKE), params)
+                                                   jnp.full(walkers, TAKE), params)
     assert (np.asarray(states.inner.t) == 2).all()
     np.testing.assert_array_equal(np.asarray(obs[:, -4:], bool), np.asarray(states.action_mask))
     # the new episode's mask: pay only for the walkers that took the goods in it
     held = np.asarray(states.inner.held) > 0
     assert held.any() and not held.all()
     np.testing.assert_array_equal(np.asarray(obs[:, -1], bool), held)
-    assert info["action_mask"].shape == (8, 4)
+    assert info["action_mask"].shape == (walkers, 4)
 
 
 def test_agent_masks_and_joint_masks_of_two_walkers():
@@ -199,3 +201,15 @@ def test_the_shield_of_a_normrl_world_is_its_monitors_verdict():
     mask, fallback, violates = map(np.asarray, check(KEY))
     np.testing.assert_array_equal(mask, ~violates | fallback[..., None])
     assert violates.any()
+
+
+def test_on_exp4s_store_a_random_policy_violates_alone_and_never_through_the_shield():
+    """Store-v0 with the 5-norm institution (Experiment 4's): the one-step-preventable norms."""
+    from normrl.envs.registry import make
+
+    env, params = make("Store-v0", institution="store", view="abstract", reward="adherence")
+    (unshielded, _), (shielded, fallbacks) = rollout(env, params, steps=300)
+    norms = [str(n) for n in env.institution.norms]
+    committed = {norm for norm, count in zip(norms, unshielded) if count}
+    assert committed == {norms[0], norms[2], norms[4]}, committed  # mustUse and both before()
+    assert shielded.sum() == 0 and fallbacks == 0
