@@ -1,0 +1,89 @@
+"""The Patience institution on gymnax's Catch, trained with normrl's PPO.
+
+    python examples/catch/catch.py [--steps 150000] [--seeds 2]
+    normrl train --env catch:make_env --steps 150000     # with examples/catch on PYTHONPATH
+
+Catch (``gymnax.make("Catch-bsuite")``): a ball falls from the top row of a 10 x 5 grid, one
+row per step, and the paddle on the bottom row moves left, stays or moves right; +1 for a
+catch, -1 for a miss. The Patience institution (``patience.yaml``) says *when* the paddle may
+act: it moves only once the ball has fallen into the lower half of the grid, and it is under
+the ball when the ball lands. gymnax is untouched: normrl sees it through the setting files
+next to this one and :func:`labels`, a JAX function of gymnax's own state. Needs
+``pip install -e ".[jax-envs]"``.
+
+Result: greedy adherence after 300,000 steps, 2 seeds (``python examples/catch/catch.py``,
+2026-12-18, 2-core AMD EPYC, shared): see ``docs/experiments.md``; the last updates'
+training adherence is printed too.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import normrl
+from normrl.functional.gymnax import from_gymnax
+from normrl.train import TrainConfig
+
+HERE = Path(__file__).resolve().parent
+SETTING = tuple(str(HERE / name) for name in
+                ("patience.yaml", "catch.domain.yaml", "catch.grounding.yaml"))
+SPEC = normrl.FrameSpec.of(normrl.load_setting(*SETTING).domain)
+ROWS = 10  # Catch-bsuite's grid height (its default); the lower half starts at ROWS // 2
+LEFT, STAY, RIGHT = 0, 1, 2  # gymnax Catch's actions
+CONFIG = TrainConfig(total_steps=150_000, num_envs=64, num_steps=32, minibatch_size=512,
+                     epochs=4, lr=1e-3, hidden=(64, 64))
+
+
+def labels(state, action, next_state, info):
+    """The frame of one Catch step, from gymnax's ``EnvState`` before and after it."""
+    return (SPEC.empty()
+            .set("active", "paddle", "left", value=action == LEFT)
+            .set("active", "paddle", "stay", value=action == STAY)
+            .set("active", "paddle", "right", value=action == RIGHT)
+            .set("active", "paddle", "land", value=next_state.ball_y == next_state.paddle_y)
+            .set("at", "paddle", "lower_half", value=state.ball_y >= ROWS // 2)
+            .set("at", "paddle", "ball", value=next_state.paddle_x == next_state.ball_x))
+
+
+def make_env(reward: str = "stop_after_violation"):
+    """``(env, params)``: Catch-bsuite with the Patience institution (the CLI's factory)."""
+    import gymnax
+
+    inner = from_gymnax(*gymnax.make("Catch-bsuite", rows=ROWS))
+    env = normrl.wrap(inner, *SETTING, labeling=labels, reward=reward)
+    return env, env.make_params()
+
+
+def greedy_adherence(env, params, runners, episodes: int = 1000) -> list[float]:
+    """Each trained seed's adherence rate over ``episodes`` fresh greedy episodes."""
+    import jax
+
+    from normrl.train.evaluate import evaluate
+
+    seeds = jax.tree_util.tree_leaves(runners.params)[0].shape[0]
+    return [evaluate(env, params, jax.tree.map(lambda x: x[seed], runners.params),
+                     episodes, seed=1000 + seed, max_steps=4 * ROWS).adherence_rate
+            for seed in range(seeds)]
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=CONFIG.total_steps)
+    parser.add_argument("--seeds", type=int, default=2)
+    args = parser.parse_args(argv)
+    import dataclasses
+
+    from normrl.train import train
+
+    env, params = make_env()
+    runners, metrics = train(env, params, dataclasses.replace(CONFIG, total_steps=args.steps),
+                             seeds=args.seeds)
+    last = metrics["adherence_rate"][:, -10:].mean(axis=1)
+    print("training adherence, last 10 updates, per seed:", [f"{float(a):.3f}" for a in last])
+    print("greedy adherence, 1000 fresh episodes, per seed:",
+          [f"{a:.3f}" for a in greedy_adherence(env, params, runners)])
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,89 @@
+"""The Consignment institution on Jumanji's Knapsack, trained with normrl's PPO.
+
+    python examples/knapsack/knapsack.py [--steps 200000] [--seeds 2]
+    normrl train --env knapsack:make_env --steps 200000  # with examples/knapsack on PYTHONPATH
+
+Knapsack (Jumanji, 8 items here): each step the packer picks an item; it goes into the bag
+if it fits (reward: its value), and the episode ends when nothing fits any more or the pick
+was invalid (too heavy, or packed already). Items' weights and values are drawn per
+episode. The Consignment institution (``consignment.yaml``) is over the items: the reserved
+ones stay out of the bag, and the bag holds a priority item when it is closed; the grounding
+(``knapsack.grounding.yaml``) says which items those are. Jumanji is untouched: normrl sees
+it through the setting files next to this one and :func:`labels`, a JAX function of
+Jumanji's own state and timestep. Needs ``pip install -e ".[jax-envs]"``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import jax.numpy as jnp
+
+import normrl
+from normrl.functional.gymnax import from_jumanji
+from normrl.train import TrainConfig
+
+HERE = Path(__file__).resolve().parent
+SETTING = tuple(str(HERE / name) for name in
+                ("consignment.yaml", "knapsack.domain.yaml", "knapsack.grounding.yaml"))
+SPEC = normrl.FrameSpec.of(normrl.load_setting(*SETTING).domain)
+ITEMS = len(SPEC.objects)
+BUDGET = 2.0  # the bag's capacity; weights are uniform on [0, 1], so about four items fit
+CONFIG = TrainConfig(total_steps=200_000, num_envs=64, num_steps=32, minibatch_size=512,
+                     epochs=4, lr=1e-3, hidden=(64, 64))
+
+
+def labels(state, action, next_state, info):
+    """The frame of one Knapsack step; a state is Jumanji's ``(State, TimeStep)`` pair."""
+    before, (after, timestep) = state[0], next_state
+    packed = after.packed_items & ~before.packed_items  # bool[items]: what this step packed
+    return (SPEC.empty()
+            .set("active", "packer", "pack", value=jnp.any(packed))
+            .set("active", "packer", "close", value=timestep.last())
+            .replace("used", jnp.stack([packed, jnp.zeros_like(packed)])[None])
+            .replace("at", after.packed_items[None]))
+
+
+def make_env(reward: str = "stop_after_violation"):
+    """``(env, params)``: Knapsack with the Consignment institution (the CLI's factory)."""
+    import jumanji
+    from jumanji.environments.packing.knapsack.generator import RandomGenerator
+
+    inner = from_jumanji(jumanji.make("Knapsack-v1", generator=RandomGenerator(ITEMS, BUDGET)))
+    env = normrl.wrap(inner, *SETTING, labeling=labels, reward=reward)
+    return env, env.make_params()
+
+
+def greedy_adherence(env, params, runners, episodes: int = 1000) -> list[float]:
+    """Each trained seed's adherence rate over ``episodes`` fresh greedy episodes."""
+    import jax
+
+    from normrl.train.evaluate import evaluate
+
+    seeds = jax.tree_util.tree_leaves(runners.params)[0].shape[0]
+    return [evaluate(env, params, jax.tree.map(lambda x: x[seed], runners.params),
+                     episodes, seed=1000 + seed, max_steps=2 * ITEMS).adherence_rate
+            for seed in range(seeds)]
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=CONFIG.total_steps)
+    parser.add_argument("--seeds", type=int, default=2)
+    args = parser.parse_args(argv)
+    import dataclasses
+
+    from normrl.train import train
+
+    env, params = make_env()
+    runners, metrics = train(env, params, dataclasses.replace(CONFIG, total_steps=args.steps),
+                             seeds=args.seeds)
+    last = metrics["adherence_rate"][:, -10:].mean(axis=1)
+    print("training adherence, last 10 updates, per seed:", [f"{float(a):.3f}" for a in last])
+    print("greedy adherence, 1000 fresh episodes, per seed:",
+          [f"{a:.3f}" for a in greedy_adherence(env, params, runners)])
+
+
+if __name__ == "__main__":
+    main()
