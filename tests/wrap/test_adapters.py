@@ -1,5 +1,6 @@
-"""The gymnax and Jumanji adapters, on stand-ins that follow those libraries' APIs (neither
-library is a dependency): gymnax's ``reset_env``/``step_env`` and Jumanji's ``TimeStep``."""
+"""The Jumanji adapter on a stand-in that follows Jumanji's ``TimeStep`` API and ends its
+episodes at a time limit (discount 1): the one branch of the adapter that the real Knapsack
+(tests/wrap/test_jax_envs.py), whose episodes always terminate, does not reach."""
 
 from __future__ import annotations
 
@@ -11,42 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 
 import normrl
-from normrl.functional.gymnax import from_gymnax, from_jumanji
-from tests.wrap.corridor import (DOMAIN, GROUNDING, INSTITUTION, LEFT, LENGTH, PAY, RIGHT, TAKE,
-                                 Corridor, labels)
+from normrl.functional.gymnax import from_jumanji
+from tests.wrap.corridor import DOMAIN, GROUNDING, INSTITUTION, LEFT, Corridor, labels
 
 KEY = jax.random.key(0)
-ADHERENT = [LEFT] * LENGTH + [TAKE] + [RIGHT] * LENGTH + [PAY]
-
-
-class GymnaxCorridor(Corridor):
-    """gymnax's environment API: ``step`` auto-resets, ``step_env`` does not."""
-
-    def reset_env(self, key, params):
-        return super().reset(key, params)
-
-    def step_env(self, key, state, action, params):
-        return super().step(key, state, action, params)
-
-    def observation_space(self, params):
-        return SimpleNamespace(shape=(self.observation_size,))
-
-    def step(self, key, state, action, params):
-        obs, state, reward, done, info = self.step_env(key, state, action, params)
-        fresh_obs, fresh = self.reset_env(key, params)
-        pick = lambda a, b: jnp.where(done, a, b)
-        return pick(fresh_obs, obs), jax.tree.map(pick, fresh, state), reward, done, info
-
-
-def test_gymnax_episodes_are_labelled_on_their_own_last_state():
-    inner = from_gymnax(GymnaxCorridor())
-    assert inner.observation_size == Corridor.observation_size and inner.num_actions == 4
-    env = normrl.wrap(inner, INSTITUTION, DOMAIN, GROUNDING, labeling=labels)
-    params = env.make_params()
-    _, state = env.reset(KEY, params)
-    for action in ADHERENT:
-        obs, state, reward, terminated, truncated, info = env.step(KEY, state, action, params)
-    assert bool(info["adheres"]) and bool(terminated) and int(state.x) == LENGTH - 1
 
 
 class TimeStep(NamedTuple):
