@@ -98,7 +98,12 @@ def norm_reward(params: RewardParams, carry: RewardCarry, prev_ns: Any, ns: Any,
     violated_now = xp.any(ns == VIOLATED, axis=-1)
     violated = carry.violated | violated_now
 
-    per_norm = params.table[xp.arange(ns.shape[-1]), prev_ns, ns]
+    # the table entry of each norm's (from, to): a masked sum over the table's entries, which
+    # fuses into the step, where a gather per environment would not
+    states = xp.arange(params.table.shape[-1], dtype=ns.dtype)
+    hit = ((prev_ns[..., :, None, None] == states[:, None])
+           & (ns[..., :, None, None] == states[None, :]))
+    per_norm = xp.sum(xp.where(hit, params.table, 0.0), axis=(-2, -1))
     is_adherence = family == FAMILIES.index("adherence")
     stops = family >= FAMILIES.index("stop_after_violation")
     per_norm = xp.where(is_adherence | (stops & violated[..., None]), 0.0, per_norm)

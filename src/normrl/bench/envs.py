@@ -6,8 +6,9 @@ Side by side in the same run:
 
 * each lattice world through the norm wrapper (``normrl.make``) and alone (the label-emitting
   world, whose frame nobody reads): what the norm layer costs;
-* a plain JAX environment (gymnax's protocol, :mod:`normrl.bench.plain`) raw and wrapped with a
-  3-norm institution (target: wrapped >= 0.7 x raw).
+* a third-party JAX environment (gymnax's CartPole-v1, or a plain cart-pole without gymnax:
+  :mod:`normrl.bench.plain`) raw and wrapped with a 3-norm institution, in the same loop
+  (target: wrapped >= 0.7 x raw), timed in CPU time of the process (the machine may be shared).
 
 ``python -m normrl.bench.envs --before SRC`` times the registered worlds of this checkout and
 of the source tree ``SRC`` (another checkout's ``src``) in alternating child processes, for a
@@ -27,8 +28,10 @@ WRAPPED_WORLDS = SETUPS[:3]
 
 
 def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
-               reset_ratio: int = 1, agents: int = 1) -> dict[str, Any]:
-    """Steps/s of any functional environment at ``num_envs``, random actions, auto-reset."""
+               reset_ratio: int = 1, agents: int = 1,
+               clock: Callable[[], float] = time.perf_counter) -> dict[str, Any]:
+    """Steps/s of any functional environment at ``num_envs``, random actions, auto-reset
+    (``clock``: wall time, or ``time.process_time`` for the CPU time of the process)."""
     import jax
 
     from normrl.envs.base import batch_step_autoreset
@@ -55,9 +58,9 @@ def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int
     compile_s = time.perf_counter() - start
     times = []
     for i in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         run(jax.random.key(i + 1)).block_until_ready()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return {"num_envs": num_envs, "steps": steps, "agents": agents, "compile_s": compile_s,
             "times_s": times, "steps_per_s": num_envs * steps / min(times)}
 
@@ -83,17 +86,18 @@ def world_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeat
 
 def plain_versus_wrapped(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                          rounds: int = 3) -> dict[str, Any]:
-    """Cart-pole raw and wrapped with a 3-norm institution, interleaved, best of each."""
+    """Cart-pole raw and wrapped with a 3-norm institution, interleaved, best of each, in CPU
+    time of the process."""
     from normrl.bench.plain import wrapped
 
-    raw, raw_params, env, params = wrapped()
+    name, raw, raw_params, env, params = wrapped()
     best = {"raw": 0.0, "wrapped": 0.0}
     for _ in range(rounds):
-        best["raw"] = max(best["raw"], throughput(raw, raw_params, num_envs, steps,
-                                                  repeats)["steps_per_s"])
-        best["wrapped"] = max(best["wrapped"], throughput(env, params, num_envs, steps,
-                                                          repeats)["steps_per_s"])
-    return {"env": "CartPole (plain JAX, gymnax protocol)", "norms": env.num_norms,
+        best["raw"] = max(best["raw"], throughput(raw, raw_params, num_envs, steps, repeats,
+                                                  clock=time.process_time)["steps_per_s"])
+        best["wrapped"] = max(best["wrapped"], throughput(env, params, num_envs, steps, repeats,
+                                                          clock=time.process_time)["steps_per_s"])
+    return {"env": name, "norms": env.num_norms,
             "num_envs": num_envs, "raw_steps_per_s": best["raw"],
             "wrapped_steps_per_s": best["wrapped"], "ratio": best["wrapped"] / best["raw"]}
 

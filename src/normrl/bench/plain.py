@@ -1,5 +1,7 @@
-"""A plain JAX environment for the wrapper's bench: cart-pole with gymnax's protocol and
-classic-control dynamics (no normrl base class), and a 3-norm institution for it.
+"""A third-party JAX environment for the wrapper's bench: gymnax's own CartPole-v1 (through
+:func:`normrl.functional.gymnax.from_gymnax`, with the ``jax-envs`` extra) or, without gymnax,
+a plain cart-pole with gymnax's protocol and classic-control dynamics (no normrl base class);
+and a 3-norm institution for it.
 
 The norms are on when the cart may push: it pushes left somewhere on the right half
 (``mustUse``), it pushes right in the centre at some step (``mustAt``), and it has pushed left
@@ -106,14 +108,27 @@ def labels(state, action, next_state, info):
             "at": where[None]}
 
 
+def third_party():
+    """``(name, env)``: gymnax's CartPole-v1 where gymnax is installed, else :class:`CartPole`."""
+    try:
+        import gymnax
+    except ImportError:
+        return "CartPole (plain JAX, gymnax protocol)", CartPole()
+    from normrl.functional.gymnax import from_gymnax
+
+    return f"gymnax CartPole-v1 (gymnax {gymnax.__version__})", from_gymnax(
+        *gymnax.make("CartPole-v1"))
+
+
 def wrapped(reward: str = "adherence"):
-    """``(raw env, raw params, wrapped env, wrapped params)``."""
+    """``(name, raw env, raw params, wrapped env, wrapped params)``: the same environment
+    object inside the wrapper as alone."""
     from normrl.domain import parse_domain
     from normrl.functional.core import wrap
     from normrl.grounding import parse_grounding
     from normrl.institution import parse_institution
 
-    env = wrap(CartPole(), parse_institution(INSTITUTION), parse_domain(DOMAIN),
+    name, raw = third_party()
+    env = wrap(raw, parse_institution(INSTITUTION), parse_domain(DOMAIN),
                parse_grounding(GROUNDING), labeling=labels, reward=reward)
-    raw = CartPole()
-    return raw, raw.default_params, env, env.make_params()
+    return name, raw, raw.default_params, env, env.make_params()

@@ -19,6 +19,11 @@ their log-weights, the reward parameters). Both are pytrees, so everything jits 
 keys, states and params; the groundings are data, and changing them or their weights (same G)
 never recompiles. Both read through to the inner ones: ``state.pos`` is ``state.inner.pos``.
 
+What changes only with the grounding is not carried per environment: the state's monitor
+holds no triple masks (the step derives them from the grounding), and with one candidate
+grounding (G = 1) the step reads it from the params, which a batch shares, so its masks,
+triples and reward routing are computed once per batch step, not once per environment.
+
 A world whose observation or actions depend on the grounding (normrl's abstract view) defines
 ``ground(params, masks) -> params``; the wrapper calls it with each episode's grounding.
 """
@@ -91,6 +96,11 @@ class NormParams(_ReadThrough):
 
 # chex sets its own ``replace`` on the class; this one also reaches the inner fields
 NormState.replace = NormParams.replace = _ReadThrough._replace_through
+
+
+def _fixed(params: NormParams) -> bool:
+    """One candidate grounding (G is a shape, so this is known when tracing)."""
+    return params.grounding_logits.shape[0] == 1
 
 
 def _name(fn: Any) -> str:
@@ -208,7 +218,7 @@ class NormEnv(Environment[NormState, NormParams]):
         masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
         obs, inner = self.env.reset(k_inner, self._ground(params, masks))
         monitor = self.monitor.init(masks)
-        state = NormState(inner=inner, masks=masks, monitor=monitor,
+        state = NormState(inner=inner, masks=masks, monitor=monitor._replace(triples=()),
                           carry=reward_init(monitor.ns), ns=monitor.ns)
         return self._observe(obs, monitor.ns), state
 
@@ -225,16 +235,20 @@ class NormEnv(Environment[NormState, NormParams]):
         return as_frame(self.spec, out, name)
 
     def step(self, key: jax.Array, state: NormState, action: jax.Array, params: NormParams):
-        out = self.env.step(key, state.inner, action, self._ground(params, state.masks))
+        masks = (sample_grounding(None, params.groundings, params.grounding_logits)
+                 if _fixed(params) else state.masks)
+        out = self.env.step(key, state.inner, action, self._ground(params, masks))
         obs, inner, reward, terminated, truncated, info = split_step(out, f"environment {self._kind}")
         frame = self.label(state.inner, action, inner, info)
-        monitor, ns, final = self.monitor.step(state.monitor, frame)
+        monitor, ns, final = self.monitor.step(
+            state.monitor._replace(triples=self.monitor.triples(masks)), frame)
         carry, norm, ends = norm_reward(params.reward, state.carry, state.ns, ns,
-                                        self.monitor.norm_agents(state.masks),
-                                        jnp.any(state.masks.role, axis=0))
+                                        self.monitor.norm_agents(masks),
+                                        jnp.any(masks.role, axis=0))
         terminated = terminated | ends
         truncated = truncated & ~terminated
-        state = NormState(inner=inner, masks=state.masks, monitor=monitor, carry=carry, ns=ns)
+        state = NormState(inner=inner, masks=state.masks, monitor=monitor._replace(triples=()),
+                          carry=carry, ns=ns)
         info.update(norm_info(ns, final), cost_vector=(ns == VIOLATED).astype(jnp.int32))
         return self._observe(obs, ns), state, self._add_reward(reward, norm), terminated, \
             truncated, info

@@ -63,11 +63,18 @@ def _verdicts(program, triples, summaries, xp: ArrayNamespace):
     return ns, final
 
 
+def triple_masks(index, masks: GroundingMasks, xp: ArrayNamespace | None = None):
+    """Each norm's triples' masks: ``index[n][i]`` = (role, act, target) row of triple i of
+    norm n (ints or traced)."""
+    xp = xp or jax_namespace()
+    return tuple(tuple(_gather(masks, ix, xp) for ix in norm_index) for norm_index in index)
+
+
 def init_state(program: tuple[Qualifier, ...], index, masks: GroundingMasks,
                xp: ArrayNamespace | None = None) -> MonitorState:
-    """``index[n][i]`` = (role, act, target) row of triple i of norm n (ints or traced)."""
+    """The state of the empty prefix (``index`` as :func:`triple_masks` takes it)."""
     xp = xp or jax_namespace()
-    triples = tuple(tuple(_gather(masks, ix, xp) for ix in norm_index) for norm_index in index)
+    triples = triple_masks(index, masks, xp)
     summaries = tuple(q.init(t, xp) for q, t in zip(program, triples))
     ns, final = _verdicts(program, triples, summaries, xp)
     return MonitorState(triples, summaries, ns, final)
@@ -150,6 +157,10 @@ class Monitor:
     def init(self, masks: GroundingMasks) -> MonitorState:
         """The state of the empty prefix for this grounding."""
         return init_state(self.program, self.index, masks, self.xp)
+
+    def triples(self, masks: GroundingMasks) -> tuple[tuple[TripleMasks, ...], ...]:
+        """The ``triples`` of a state of this grounding (they change only with it)."""
+        return triple_masks(self.index, masks, self.xp)
 
     def step(self, state: MonitorState, frame: Frame) -> tuple[MonitorState, Any, Any]:
         """Fold in one frame: ``(state, ns int8[N], final bool[N])``."""
