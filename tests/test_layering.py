@@ -115,7 +115,8 @@ def test_envs_import_nothing_from_train():
 LAZY_PACKAGES = {"jax": "JAX", "jaxlib": "JAX", "chex": "JAX", "optax": "JAX",
                  "gymnasium": "gym", "stable_baselines3": "sb3", "torch": "sb3",
                  "sb3_contrib": "sb3", "matplotlib": "plot", "PIL": "plot",
-                 "pettingzoo": "pettingzoo", "ray": "rllib", "reelay": "bench"}
+                 "pettingzoo": "pettingzoo", "ray": "rllib", "reelay": "bench",
+                 "gymnax": "jax-envs", "jumanji": "jax-envs"}
 DISTRIBUTIONS = {"stable-baselines3": "stable_baselines3", "sb3-contrib": "sb3_contrib",
                  "pillow": "PIL", "ray[rllib]": "ray"}
 
