@@ -116,9 +116,11 @@ LAZY_PACKAGES = {"jax": "JAX", "jaxlib": "JAX", "chex": "JAX", "optax": "JAX",
                  "gymnasium": "gym", "stable_baselines3": "sb3", "torch": "sb3",
                  "sb3_contrib": "sb3", "matplotlib": "plot", "PIL": "plot",
                  "pettingzoo": "pettingzoo", "ray": "rllib", "reelay": "bench",
-                 "gymnax": "jax-envs", "jumanji": "jax-envs"}
+                 "gymnax": "jax-envs", "jumanji": "jax-envs", "tree": "jax-envs",
+                 "orbax": "jax-envs"}
 DISTRIBUTIONS = {"stable-baselines3": "stable_baselines3", "sb3-contrib": "sb3_contrib",
-                 "pillow": "PIL", "ray[rllib]": "ray"}
+                 "pillow": "PIL", "ray[rllib]": "ray", "dm-tree": "tree",
+                 "orbax-checkpoint": "orbax"}
 
 
 def _imports(path: Path):

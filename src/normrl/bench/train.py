@@ -11,11 +11,14 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from normrl.bench.common import median, timed
+from normrl.functional.shield import step_keys
 from normrl.train import ppo
 from normrl.train.config import TrainConfig, with_preset
 from normrl.train.devices import mesh_size, seed_mesh, shard_over_seeds
 from normrl.train.ippo import IPPO
 from normrl.train.networks import flops_per_forward
+from normrl.train.ppo import init_vmapped, train_chunk_vmapped
 from normrl.train.run import make_env, trainer_for
 
 PAPER_TARGET, FAST_TARGET = 40_000, 300_000  # env steps/s, the presets' speed targets
@@ -90,14 +93,6 @@ def shield_overhead(quick: bool, updates: int, env_id: str = "Store3-v0") -> dic
     shield, plain, ...), so that a shared machine's load falls on both alike. The figure is the
     median over the pairs of the shielded run's env steps/s over the plain run's. The plain
     program is the one :func:`preset_throughput` times (compiled once per process)."""
-    import jax
-
-    from normrl.bench.common import median
-    from normrl.train.config import TrainConfig, with_preset
-    from normrl.train.devices import seed_mesh
-    from normrl.train.ppo import init_vmapped, train_chunk_vmapped
-    from normrl.train.run import trainer_for
-
     pairs, mesh, programs = (2 if quick else 5), seed_mesh(1), {}
     for name, shield in (("plain", False), ("shield", True)):
         given = {"env": env_id, "preset": "fast", "shield": shield}
@@ -125,12 +120,6 @@ def _mask_over_step(trainer, rounds: int, batch: int = 1024) -> float:
     """The time of the shield's masks of ``batch`` states over that of one step of each: what
     the shield adds to a rollout step, apart from how the two runs' episodes differ (a
     shielded run ends fewer episodes early, so it draws fewer resets)."""
-    import jax
-    import jax.numpy as jnp
-
-    from normrl.bench.common import median, timed
-    from normrl.functional.shield import step_keys
-
     env, params, shield = trainer.env, trainer.env_params, trainer.shield
     keys = step_keys(jax.random.PRNGKey(0), batch)
     states = jax.vmap(env.reset, (0, None))(keys, params)[1]

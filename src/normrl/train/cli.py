@@ -86,7 +86,7 @@ def run_evaluate(args) -> int:
     check_layout(env, header, args.checkpoint)
     actions = env.num_actions if args.shield else 0
     if args.shield:
-        from normrl.train.evaluate import shielded_env
+        from normrl.train.evaluate import shielded_env  # lazy: keeps the normrl command free of JAX
 
         env = shielded_env(env)
     optimum = planner_optimum(env, env_params, args.plan) if args.plan > 0 else None

@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.functional.shield import Shielded
 from normrl.semantics.reference import VIOLATED
 from normrl.train.checkpoint import (CheckpointError, check_against_run, load_checkpoint,
                                      read_header)
@@ -131,8 +132,6 @@ def network_policy(params: dict, greedy: bool = True, shielded_actions: int = 0)
 def shielded_env(env):
     """``env`` with the one-step shield's mask (0/1, one per action) after its observation,
     for a policy that acts through the shield (:func:`network_policy`, :func:`split_mask`)."""
-    from normrl.functional.shield import Shielded
-
     return Shielded(env, observe=True)
 
 
