@@ -8,6 +8,9 @@ with the institution and grounding asked for. :func:`register` adds an id.
 ``Store-v0``              the store with 13 item types (paper Experiments 2-5)
 ``Store3-v0``             the simplified store with 3 items (paper Experiment 1)
 ``FactoryYard-v0``        Forky in the factory yard (paper Experiment 3 B)
+``StoreVaried-v0``        Store-v0 with per-episode variations (slow moves, payment
+                          that hands the item over, absent and riding items), for
+                          sources that must transfer to other domains
 ``Market-v0``             Robby the buyer and Kobby the seller (paper Experiment 5; two
                           agents: PettingZoo, ``normrl.adapters.pettingzoo``)
 ========================  ==========================================================
@@ -81,6 +84,14 @@ def _factory_yard(institution, items, view, observe_at):
     return FactoryYardEnv(institution, view=view, observe_at=observe_at)
 
 
+def _varied_store(institution, items, view, observe_at):
+    from normrl.envs.varied_store.env import VariedStoreEnv  # JAX loads when one is built
+
+    if items not in (None, 13):
+        raise ValueError("StoreVaried-v0 has 13 items")
+    return VariedStoreEnv(institution, view=view, observe_at=observe_at)
+
+
 def _market(*args, **kwargs):
     from normrl.envs.market.env import make_market  # JAX loads when an environment is built
 
@@ -91,6 +102,7 @@ REGISTRY: dict[str, EnvEntry] = {
     "Store-v0": EnvEntry(_store(None)),
     "Store3-v0": EnvEntry(_store(3)),
     "FactoryYard-v0": EnvEntry(_factory_yard),
+    "StoreVaried-v0": EnvEntry(_varied_store),
     "Market-v0": EnvEntry(None, "market", multi_agent=True, make=_market),
 }
 ENV_IDS = tuple(k for k, e in REGISTRY.items() if not e.multi_agent)

@@ -190,7 +190,7 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
         taken = active[PICK] & (jnp.arange(self.num_items) == picked)
         item_cell = jnp.where(taken[:, None], -1, state.item_cell)
         held = jnp.where(active[PICK], picked, state.held).astype(jnp.int32)
-        nxt = StoreState(
+        nxt = state.replace(  # a subclass's state keeps its own fields
             pos=pos, heading=heading, item_cell=item_cell, held=held,
             door_open=state.door_open | active[OPEN_DOOR], motion=pos - state.pos,
             executed=state.executed | active, last=jnp.where(done_b, behavior, -1),

@@ -1,0 +1,115 @@
+"""The varied store: Store-v0 with per-episode variations of its dynamics, for training
+policies that must work in other domains (a factory yard) without being trained there.
+
+Environment card
+----------------
+* World, agent, behaviors, observation and actions: the 13-item store's
+  (:mod:`normrl.envs.store.env`); a policy trained here runs unchanged in Store-v0 and in
+  FactoryYard-v0 (same abstract layout).
+* Each episode draws, besides the store's item placement and start:
+
+  ===============  ==================================================================
+  slow             (``slow_rate``, 0.5) every move or turn takes two steps; in the
+                   second, whatever action is chosen does nothing
+  handover         (``handover_rate``, 0.5) a transfer hands the held item over: it
+                   needs a held item and leaves the hands empty, so a payment made in
+                   the wrong place cannot be made again
+  absent items     (``absent_rate``, 0.25 per item) the item is not on its shelf at the
+                   start; it appears after 1 to ``absent_steps`` (100) steps
+  riding items     (``move_rate``, 0.5) every item moves one shelf cell along its row
+                   every ``move_every`` (4) steps, wrapping around at the row's end
+  ===============  ==================================================================
+
+  With every rate at 0 it is Store-v0, step for step.
+* The exact planner (:mod:`.planner`) searches these dynamics, so lengths are divided by
+  the episode's own optimum.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from normrl.envs.store.env import StoreEnv
+from normrl.envs.store.generator import random_injection
+from normrl.envs.store.types import BACKWARD, FORWARD, LEFT, RIGHT, TRANSFER
+from normrl.envs.varied_store.types import VariedParams, VariedState
+from normrl.institution.model import Institution
+
+
+def shelf_successors(shelves: np.ndarray) -> np.ndarray:
+    """int32[S]: the next shelf cell to the right in the same row of touching shelf cells,
+    the row's first after its last (so a shift of every item is a permutation)."""
+    successor = np.arange(len(shelves), dtype=np.int32)
+    index = {tuple(cell): i for i, cell in enumerate(shelves.tolist())}
+    for i, (y, x) in enumerate(shelves.tolist()):
+        if (y, x + 1) in index:
+            successor[i] = index[(y, x + 1)]
+        else:
+            start = x
+            while (y, start - 1) in index:
+                start -= 1
+            successor[i] = index[(y, start)]
+    return successor
+
+
+class VariedStoreEnv(StoreEnv):
+    """Store-v0 with the per-episode variations of the card."""
+
+    PARAMS = VariedParams
+
+    def __init__(self, institution: Institution, view="standard", observe_at: bool = False):
+        super().__init__(institution, num_items=13, view=view, observe_at=observe_at)
+        self.name = "StoreVaried"
+        self._shelves = jnp.asarray(self.layout.shelves)
+        self._successor = jnp.asarray(shelf_successors(self.layout.shelves))
+
+    def world_params(self, slow_rate: float = 0.5, handover_rate: float = 0.5,
+                     absent_rate: float = 0.25, absent_steps: int = 100,
+                     move_rate: float = 0.5, move_every: int = 4) -> dict:
+        return {"slow_rate": jnp.float32(slow_rate), "handover_rate": jnp.float32(handover_rate),
+                "absent_rate": jnp.float32(absent_rate), "absent_steps": jnp.int32(absent_steps),
+                "move_rate": jnp.float32(move_rate), "move_every": jnp.int32(move_every)}
+
+    def _item_cells(self, shelf, appear, gone, t):
+        present = ~gone & (t >= appear)
+        return jnp.where(present[:, None], self._shelves[shelf], -1)
+
+    def start(self, key: jax.Array, params: VariedParams) -> VariedState:
+        base = super().start(key, params)
+        k_items, _, _ = jax.random.split(key, 3)  # the store's placement key
+        shelf = random_injection(k_items, self.num_items, len(self.layout.shelves))
+        k_slow, k_hand, k_absent, k_delay, k_move = jax.random.split(jax.random.fold_in(key, 1), 5)
+        absent = jax.random.uniform(k_absent, (self.num_items,)) < params.absent_rate
+        delay = jax.random.randint(k_delay, (self.num_items,), 1, params.absent_steps + 1)
+        appear = jnp.where(absent, delay, 0).astype(jnp.int32)
+        gone = jnp.zeros(self.num_items, bool)
+        return VariedState(
+            **{f: getattr(base, f) for f in base.__dataclass_fields__},
+            slow=jax.random.uniform(k_slow) < params.slow_rate, busy=jnp.bool_(False),
+            handover=jax.random.uniform(k_hand) < params.handover_rate,
+            moving=jax.random.uniform(k_move) < params.move_rate,
+            shelf=shelf, appear=appear, gone=gone,
+        ).replace(item_cell=self._item_cells(shelf, appear, gone, base.t))
+
+    def transition(self, state: VariedState, behavior: jax.Array, params: VariedParams):
+        idle = state.busy | (state.handover & (behavior == TRANSFER) & (state.held < 0))
+        nxt, frame = super().transition(state, jnp.where(idle, -1, behavior), params)
+        active = frame["active"][0]
+        picked_now = (state.item_cell[:, 0] >= 0) & (nxt.item_cell[:, 0] < 0)
+        gone = state.gone | picked_now
+        ride = state.moving & (nxt.t % params.move_every == 0)
+        shelf = jnp.where(ride, self._successor[state.shelf], state.shelf)
+        moved = active[FORWARD] | active[BACKWARD] | active[LEFT] | active[RIGHT]
+        nxt = nxt.replace(
+            held=jnp.where(state.handover & active[TRANSFER], -1, nxt.held).astype(jnp.int32),
+            busy=state.slow & moved, shelf=shelf, gone=gone,
+            item_cell=self._item_cells(shelf, state.appear, gone, nxt.t))
+        at, near, has = self.relations(nxt, params)
+        return nxt, self.one_agent_frame(active, frame["used"][0], at, has, near)
+
+    def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
+        from normrl.envs.store import viewer
+
+        return viewer.render(self, state, extra)
