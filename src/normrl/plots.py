@@ -38,8 +38,9 @@ def curves(rows: Sequence[Mapping[str, float]], key: str) -> tuple[np.ndarray, n
 
 
 def plot_runs(runs: Mapping[str, Sequence[Mapping[str, float]]], path: str | Path,
-              title: str = "") -> Path:
-    """One figure: a column per panel (reward, adherence), a line per run (label -> rows)."""
+              title: str = "", note: str = "") -> Path:
+    """One figure: a column per panel (reward, adherence), a line per run (label -> rows);
+    ``note`` is written across the figure (say, that it has too few points to show much)."""
     plt = _pyplot()
     figure, axes = plt.subplots(1, len(PANELS), figsize=(6 * len(PANELS), 4), squeeze=False)
     for ax, (key, label) in zip(axes[0], PANELS):
@@ -57,7 +58,11 @@ def plot_runs(runs: Mapping[str, Sequence[Mapping[str, float]]], path: str | Pat
         ax.set_xlabel("environment steps")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=8)
+    if runs:
+        axes[0][0].legend(fontsize=8)
+    if note:
+        figure.text(0.5, 0.5, note, ha="center", va="center", fontsize=11, color="firebrick",
+                    wrap=True, bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "firebrick"})
     if title:
         figure.suptitle(title)
     figure.tight_layout()

@@ -113,7 +113,9 @@ def test_report_is_for_a_reader_of_the_paper(tmp_path):
     headings = [line for line in report.splitlines() if line.startswith("## ")]
     assert headings == (["## Summary of results (the paper's table beside ours)",
                          "## Criterion"] + [f"## {e.title}" for e in EXPERIMENTS]
-                        + ["## Experiment 5: multiple agents", "## Settings"])
+                        + ["## Experiment 5: multiple agents", "## Settings",
+                           "## Per trial (the settings beyond the paper that are read trial "
+                           "by trial)"])
     assert CRITERION.count(". ") == 2 and CRITERION.endswith(".")  # three sentences
     exp4 = report[report.index("## Experiment 4"):report.index("## Beyond the paper")]
     verdict = [line for line in exp4.splitlines() if line.startswith("- **")]

@@ -25,7 +25,8 @@ def test_names_are_unique_and_sources_come_first():
 
 
 def test_experiments_cover_the_paper():
-    assert [e.name for e in EXPERIMENTS] == ["exp1", "exp2", "exp3", "exp4", "beyond"]
+    assert [e.name for e in EXPERIMENTS] == ["exp1", "exp2", "exp3", "exp4", "beyond",
+                                             "transfer", "exp4-short"]
     for experiment in EXPERIMENTS:
         assert all(BY_NAME[n].experiment == experiment.name for n in experiment.settings)
         assert set(experiment.plotted) <= set(experiment.settings)
@@ -53,6 +54,39 @@ def test_beyond_holds_items_out():
     assert not set(SEEN_ITEMS) & set(HELD_OUT_ITEMS)
     assert BY_NAME["beyond-random"].goods == SEEN_ITEMS
     assert BY_NAME["beyond-random-heldout"].goods == HELD_OUT_ITEMS
+
+
+def test_the_transfer_settings_train_in_stores_only():
+    """The zero-shot sources never see the yard; B2 fine-tunes the 3-norm source there."""
+    sources = [BY_NAME["transfer-source"], BY_NAME["transfer-source-5"]]
+    assert all(s.env.startswith("Store") and s.preset == "fast" for s in sources)
+    assert [s.institution for s in sources] == ["store-basic", "store"]
+    assert all(s.budget(None) == 1_000_000 for s in sources)
+    yard, yard5 = BY_NAME["transfer-yard"], BY_NAME["transfer-yard-5"]
+    assert (yard.source, yard.institution) == ("transfer-source", "store-basic")
+    assert (yard5.source, yard5.institution) == ("transfer-source-5", "store")
+    assert yard.env == yard5.env == "FactoryYard-v0" and not yard.goods  # the yard's grounding
+    b2 = BY_NAME["transfer-yard-b2"]
+    assert (b2.env, b2.init_from, b2.budget(None)) == ("FactoryYard-v0", "transfer-source",
+                                                       FINE_TUNE_STEPS)
+    short = BY_NAME["exp4-B-abstract-short"]
+    assert (short.env, short.institution, short.view, short.reward) == (
+        "Store-v0", "store", "abstract", "restart_after_violation")
+    assert short.budget(None) == 2_000_000 and dict(short.config)["hidden"] == (256, 256, 256)
+    # the paper's settings keep the reproduce's preset and no configuration of their own
+    assert all(not s.preset and not s.config for s in SETTINGS
+               if isinstance(s, Training) and s.experiment not in ("transfer", "exp4-short"))
+
+
+def test_a_setting_config_sits_between_its_preset_and_the_budget_overrides(tmp_path):
+    from normrl.experiments.runner import Reproduce
+
+    short = BY_NAME["exp4-B-abstract-short"]
+    config = Reproduce(tmp_path, Budget(preset="paper")).train_config(short)
+    assert (config.preset, config.num_envs, config.hidden, config.step_penalty) == (
+        "fast", 64, (256, 256, 256), 2e-3)
+    tiny = Reproduce(tmp_path, Budget(overrides=(("hidden", (8,)),))).train_config(short)
+    assert tiny.hidden == (8,) and tiny.num_envs == 64
 
 
 def test_summary_table_names_known_settings():

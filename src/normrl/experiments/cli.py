@@ -19,8 +19,8 @@ def add_reproduce_parser(subparsers) -> None:
                     "continue an interrupted reproduce: finished settings are skipped, "
                     "interrupted ones resume from their checkpoint.")
     parser.add_argument("experiments", nargs="*", default=["all"], metavar="EXPERIMENT",
-                        help=f"all (default), {names}, exp5 (two agents; only when named), "
-                             "or single settings: "
+                        help=f"all (default: every experiment, exp5 included), {names}, "
+                             "exp5 (two agents), or single settings: "
                              f"{', '.join(s.name for s in SETTINGS)}")
     parser.add_argument("--seeds", type=int, default=None,
                         help=f"trials per setting (default: {Budget.seeds}; --quick: "
@@ -65,11 +65,11 @@ def run_reproduce(args: argparse.Namespace) -> int:
     from normrl.experiments.runner import reproduce
 
     names, budget = list(args.experiments), budget_from_args(args)
-    if "exp5" in names:  # two agents: trained by independent PPO, reported beside the table
+    if "exp5" in names or "all" in names:  # two agents: independent PPO, beside the table
         from normrl.train.config import TrainConfig, with_preset
         from normrl.experiments.exp5 import run_exp5
 
-        names.remove("exp5")
+        names = [n for n in names if n != "exp5"]
         # shaping B (restart_after_violation), the family that learned Experiment 4 best: with
         # transitions the 13-item market stayed at 0.19 joint adherence after 10 x 2M steps
         config = with_preset(TrainConfig(env="Market-v0", institution="market", view="abstract",

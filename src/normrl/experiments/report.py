@@ -28,6 +28,7 @@ from normrl.experiments.table import (
     SETTINGS,
     SUMMARY_COLUMNS,
     SUMMARY_ROWS,
+    LENGTH_BOUNDS,
     Experiment,
     Setting,
 )
@@ -278,22 +279,38 @@ def _ours(experiment: Experiment, results: dict[str, Result]) -> str:
     return "; ".join(parts) + "." + tally
 
 
+MIN_POINTS = 2  # a curve needs two points to show a trend
+
+
 def _figures(out: Path, results: dict[str, Result]) -> dict[str, Path]:
+    """A figure per experiment with a training setting run. One whose curves have fewer
+    than MIN_POINTS pooled points (a tiny budget: few finished episodes) says so on its
+    face rather than being dropped."""
     from normrl.plots import plot_runs
 
     figures = {}
     (out / "figures").mkdir(exist_ok=True)
     for experiment in EXPERIMENTS:
-        runs = {}
+        runs, ran, points = {}, [], []
         for name in experiment.plotted:
             summary = results[name].summary
-            if summary is not None:
-                rows = [r for c in trial_curves(out / name, summary, unbiased=False) for r in c]
-                if rows:
-                    runs[name] = rows
-        if runs:
-            figures[experiment.name] = plot_runs(runs, out / "figures" / f"{experiment.name}.png",
-                                                 experiment.title)
+            if summary is None:
+                continue
+            ran.append(name)
+            curves = trial_curves(out / name, summary, unbiased=False)
+            points += [len(c) for c in curves]
+            rows = [r for c in curves for r in c]
+            if rows:
+                runs[name] = rows
+        if not ran:
+            continue
+        note = ""
+        if not points or min(points) < MIN_POINTS:
+            note = (f"too few points to draw a curve: {min(points, default=0)} pooled "
+                    f"point(s) in the sparsest trial of {', '.join(ran)} (each point pools at "
+                    "least num_envs finished episodes); train longer for a curve")
+        figures[experiment.name] = plot_runs(runs, out / "figures" / f"{experiment.name}.png",
+                                             experiment.title, note=note)
     return figures
 
 
@@ -320,6 +337,40 @@ def _budget_lines(out: Path, results: dict[str, Result]) -> list[str]:
     return lines
 
 
+PER_TRIAL_EXPERIMENTS = ("transfer", "exp4-short")
+"""Experiments whose targets are read per trial: the report lists every trial."""
+
+
+def _per_trial_lines(results: dict[str, Result]) -> list[str]:
+    lines = ["", "## Per trial (the settings beyond the paper that are read trial by trial)", "",
+             "| setting | trial | evaluated adherence | episode length / optimum | "
+             "length / exact lower bound | final training adherence | steps to 99% |",
+             "|---" * 7 + "|"]
+    for experiment in EXPERIMENTS:
+        if experiment.name not in PER_TRIAL_EXPERIMENTS:
+            continue
+        for name in experiment.settings:
+            result = results[name]
+            if result.evaluation is None:
+                lines.append(f"| {name} | - | {result.not_run} | | | | |")
+                continue
+            summary = result.summary or {}
+            finals = summary.get("final_adherence", [])
+            reached = summary.get("steps_to_99", [])
+            bound = LENGTH_BOUNDS.get(name)
+            for i, trial in enumerate(result.evaluation["evaluation"]["trials"]):
+                ratio = trial["length_ratio"]
+                cells = [f"{trial['adherence_rate']:.3f}",
+                         "-" if ratio is None else f"{ratio:.2f}",
+                         "-" if ratio is None or bound is None else
+                         f"{ratio / bound:.2f} (bound {bound})",
+                         f"{finals[i]:.3f}" if i < len(finals) else "-",
+                         ("never" if reached[i] is None else _millions(reached[i]))
+                         if i < len(reached) else "-"]
+                lines.append(f"| {name} | {i} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def write_report(out: str | Path) -> Path:
     out = Path(out)
     results = load_results(out)
@@ -337,6 +388,7 @@ def write_report(out: str | Path) -> Path:
                                 _ours(experiment, results))
     lines += _exp5_lines(out, exp5)
     lines += ["", "## Settings", ""] + _settings_table(results) + [_exp5_row(exp5)]
+    lines += _per_trial_lines(results)
     path = out / "REPORT.md"
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text("\n".join(lines) + "\n")

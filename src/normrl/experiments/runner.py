@@ -77,9 +77,11 @@ class Reproduce:
         source = str(self.out / setting.init_from / CHECKPOINT) if setting.init_from else ""
         explicit: dict[str, Any] = {
             "env": setting.env, "institution": setting.institution, "view": setting.view,
-            "reward": setting.reward, "goods": setting.goods, "preset": self.budget.preset,
+            "reward": setting.reward, "goods": setting.goods,
+            "preset": setting.preset or self.budget.preset,
             "seeds": self.budget.seeds, "total_steps": setting.budget(self.budget.steps),
             "out": str(self.out / setting.name), "init_from": source}
+        explicit.update(setting.config)
         explicit.update(self.budget.overrides)
         config = with_preset(TrainConfig(**explicit), set(explicit))
         if "log_every" not in explicit:

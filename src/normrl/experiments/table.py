@@ -9,7 +9,7 @@ policy of another (training) setting somewhere else: a new grounding or another 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import Any, TypeAlias
 
 from normrl._names import ITEMS_13, View
 from normrl._names import RewardFamily as Reward
@@ -48,6 +48,10 @@ class Training:
     """The step count is part of the setting (B2's 200k fine-tuning): --steps only caps it."""
     init_from: str = ""
     """Name of the setting whose final policy this one starts from ('' for scratch)."""
+    preset: str = ""
+    """The setting's own hyper-parameter preset ('': the reproduce's --preset)."""
+    config: tuple[tuple[str, Any], ...] = ()
+    """TrainConfig fields the setting sets over its preset (part of the setting)."""
 
     def budget(self, steps: int | None) -> int:
         if steps is None:
@@ -96,6 +100,41 @@ def _store(name: str, experiment: str, label: str, view: View, reward: Reward, p
     return Training(name, experiment, label, env, institution, view, reward, paper, **extra)
 
 
+# -- beyond the paper: transfer to the factory yard, and Exp 4 B abstract near the best
+# possible length. Their own presets and budgets, so the paper's settings stay as they are.
+TRANSFER_STEPS = 1_000_000
+SHORT_STEPS = 2_000_000
+LENGTH_BOUNDS = {"exp4-B-abstract-short": 1.244}
+"""Exact lower bound on the mean length / optimum of any adherent policy of the setting's
+observation (notes/exp4-length-bound.md); the report gives each trial's ratio to it."""
+_NOT_PAPER = Finding("not in the paper", None)
+# the source: stores only, with slow moves, a payment that hands the item over, absent and
+# riding items drawn per episode (StoreVaried-v0), Goods drawn from 9 items
+_SOURCE: tuple[tuple[str, Any], ...] = ()
+# the wide configuration of Exp 4 B abstract (notes/exp4-adherence.md)
+_WIDE: tuple[tuple[str, Any], ...] = (
+    ("num_envs", 64), ("minibatch_size", 256), ("entropy", 5e-3), ("anneal_entropy", True),
+    ("hidden", (256, 256, 256)), ("lr", 5e-4), ("step_penalty", 2e-3))
+_TARGET_SETTINGS: tuple[Setting, ...] = (
+    Training("transfer-source", "transfer", "stores only, 3 norms", "StoreVaried-v0",
+             "store-basic", "abstract", "restart_after_violation", _NOT_PAPER,
+             goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE),
+    Training("transfer-source-5", "transfer", "stores only, 5 norms", "StoreVaried-v0",
+             "store", "abstract", "restart_after_violation", _NOT_PAPER,
+             goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE),
+    ZeroShot("transfer-yard", "transfer", "factory yard, 3 norms, zero-shot", "transfer-source",
+             "FactoryYard-v0", "store-basic", _NOT_PAPER),
+    ZeroShot("transfer-yard-5", "transfer", "factory yard, 5 norms, zero-shot",
+             "transfer-source-5", "FactoryYard-v0", "store", _NOT_PAPER),
+    Training("transfer-yard-b2", "transfer", "the 3-norm source + 200k steps in the yard",
+             "FactoryYard-v0", "store-basic", "abstract", "restart_after_violation", _NOT_PAPER,
+             steps=FINE_TUNE_STEPS, fixed_steps=True, init_from="transfer-source",
+             preset="fast", config=_SOURCE),
+    Training("exp4-B-abstract-short", "exp4-short", "B abstract, wide network, step penalty",
+             "Store-v0", "store", "abstract", "restart_after_violation", _NOT_PAPER,
+             steps=SHORT_STEPS, preset="fast", config=_WIDE),
+)
+
 _EXP4 = Finding("all improve on Exp 2; abstract + B best; 4M steps not enough for every trial",
                 True)
 
@@ -136,6 +175,7 @@ SETTINGS: tuple[Setting, ...] = (
     ZeroShot("beyond-single-heldout", "beyond", "single grounding on unseen items",
              "beyond-single", "Store-v0", "store-basic", Finding("not in the paper", None),
              goods=HELD_OUT_ITEMS),
+    *_TARGET_SETTINGS,
 )
 
 EXPERIMENTS: tuple[Experiment, ...] = (
@@ -168,6 +208,24 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                f"evaluated zero-shot on {', '.join(HELD_OUT_ITEMS)} (never grounded in "
                "training), against a policy trained on the battery alone.",
                "not in the paper; it asks whether a randomised grounding transfers better"),
+    Experiment("transfer", "Beyond the paper: a store policy in the factory yard",
+               ("transfer-source", "transfer-source-5", "transfer-yard", "transfer-yard-5",
+                "transfer-yard-b2"), ("transfer-source", "transfer-source-5",
+                                      "transfer-yard-b2"),
+               "Policies trained only in stores whose dynamics vary per episode "
+               "(StoreVaried-v0: slow moves, payment that hands the item over, absent and "
+               "riding items), Goods drawn from 9 items, evaluated zero-shot in "
+               "FactoryYard-v0 (Goods = box1) with 3 and 5 norms, and fine-tuned there for "
+               "200k steps (3 norms).",
+               "not in the paper; the aim: at least 80% adherence zero-shot in every trial, "
+               "95% after fine-tuning"),
+    Experiment("exp4-short", "Beyond the paper: Exp 4 B abstract near the best length",
+               ("exp4-B-abstract-short",), ("exp4-B-abstract-short",),
+               "Store-v0, 5 norms, abstract view, restart_after_violation, with the wide "
+               "configuration (64 envs, minibatches of 256, 3 x 256, lr 5e-4, annealed entropy "
+               "5e-3, step penalty 2e-3), 2M steps.",
+               "not in the paper; the aim: at least 99% adherence in every trial (within "
+               "1M steps) with adherent episodes at most 1.5x the planner's optimum"),
 )
 
 # The paper's "Summary of Results" table: (row, {column: (paper's entry, our settings)}).
