@@ -108,9 +108,13 @@ LENGTH_BOUNDS = {"exp4-B-abstract-short": 1.244}
 """Exact lower bound on the mean length / optimum of any adherent policy of the setting's
 observation (notes/exp4-length-bound.md); the report gives each trial's ratio to it."""
 _NOT_PAPER = Finding("not in the paper", None)
-# the source: stores only, with slow moves, a payment that hands the item over, absent and
-# riding items drawn per episode (StoreVaried-v0), Goods drawn from 9 items
-_SOURCE: tuple[tuple[str, Any], ...] = ()
+# the sources: stores only (StoreVaried-v0: half the episodes' payments hand the item over),
+# Goods drawn from 9 items, and `near` at radius 1, so that the robot sees when it may pay
+_SOURCE: tuple[tuple[str, Any], ...] = (("near_radius", 1),)
+# the 5-norm store learns slowly at the fast preset; Exp 4's more gradient steps per sample
+# and step penalty (notes/exp4-adherence.md) with the fast preset's network
+_SOURCE_5: tuple[tuple[str, Any], ...] = _SOURCE + (
+    ("num_envs", 64), ("minibatch_size", 256), ("entropy", 5e-3), ("step_penalty", 2e-3))
 # the wide configuration of Exp 4 B abstract (notes/exp4-adherence.md)
 _WIDE: tuple[tuple[str, Any], ...] = (
     ("num_envs", 64), ("minibatch_size", 256), ("entropy", 5e-3), ("anneal_entropy", True),
@@ -121,7 +125,7 @@ _TARGET_SETTINGS: tuple[Setting, ...] = (
              goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE),
     Training("transfer-source-5", "transfer", "stores only, 5 norms", "StoreVaried-v0",
              "store", "abstract", "restart_after_violation", _NOT_PAPER,
-             goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE),
+             goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE_5),
     ZeroShot("transfer-yard", "transfer", "factory yard, 3 norms, zero-shot", "transfer-source",
              "FactoryYard-v0", "store-basic", _NOT_PAPER),
     ZeroShot("transfer-yard-5", "transfer", "factory yard, 5 norms, zero-shot",

@@ -9,18 +9,19 @@ Environment card
 * Each episode draws, besides the store's item placement and start:
 
   ===============  ==================================================================
-  slow             (``slow_rate``, 0.5) every move or turn takes two steps; in the
+  slow             (``slow_rate``, 0) every move or turn takes two steps; in the
                    second, whatever action is chosen does nothing
   handover         (``handover_rate``, 0.5) a transfer hands the held item over: it
                    needs a held item and leaves the hands empty, so a payment made in
                    the wrong place cannot be made again
-  absent items     (``absent_rate``, 0.25 per item) the item is not on its shelf at the
+  absent items     (``absent_rate``, 0 per item) the item is not on its shelf at the
                    start; it appears after 1 to ``absent_steps`` (100) steps
-  riding items     (``move_rate``, 0.5) every item moves one shelf cell along its row
+  riding items     (``move_rate``, 0) every item moves one shelf cell along its row
                    every ``move_every`` (4) steps, wrapping around at the row's end
   ===============  ==================================================================
 
-  With every rate at 0 it is Store-v0, step for step.
+  With every rate at 0 it is Store-v0, step for step. The defaults are those the transfer
+  sources of ``normrl reproduce transfer`` train with: only the handover varies.
 * The exact planner (:mod:`.planner`) searches these dynamics, so lengths are divided by
   the episode's own optimum.
 """
@@ -65,9 +66,9 @@ class VariedStoreEnv(StoreEnv):
         self._shelves = jnp.asarray(self.layout.shelves)
         self._successor = jnp.asarray(shelf_successors(self.layout.shelves))
 
-    def world_params(self, slow_rate: float = 0.5, handover_rate: float = 0.5,
-                     absent_rate: float = 0.25, absent_steps: int = 100,
-                     move_rate: float = 0.5, move_every: int = 4) -> dict:
+    def world_params(self, slow_rate: float = 0.0, handover_rate: float = 0.5,
+                     absent_rate: float = 0.0, absent_steps: int = 100,
+                     move_rate: float = 0.0, move_every: int = 4) -> dict:
         return {"slow_rate": jnp.float32(slow_rate), "handover_rate": jnp.float32(handover_rate),
                 "absent_rate": jnp.float32(absent_rate), "absent_steps": jnp.int32(absent_steps),
                 "move_rate": jnp.float32(move_rate), "move_every": jnp.int32(move_every)}
