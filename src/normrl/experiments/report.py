@@ -28,6 +28,7 @@ from normrl.experiments.table import (
     SETTINGS,
     SUMMARY_COLUMNS,
     SUMMARY_ROWS,
+    AIMS,
     LENGTH_BOUNDS,
     Experiment,
     Setting,
@@ -344,21 +345,23 @@ PER_TRIAL_EXPERIMENTS = ("transfer", "exp4-short")
 def _per_trial_lines(results: dict[str, Result]) -> list[str]:
     lines = ["", "## Per trial (the settings beyond the paper that are read trial by trial)", "",
              "| setting | trial | evaluated adherence | episode length / optimum | "
-             "length / exact lower bound | final training adherence | steps to 99% |",
-             "|---" * 7 + "|"]
+             "length / exact lower bound | final training adherence | steps to 99% | aim |",
+             "|---" * 8 + "|"]
     for experiment in EXPERIMENTS:
         if experiment.name not in PER_TRIAL_EXPERIMENTS:
             continue
         for name in experiment.settings:
             result = results[name]
             if result.evaluation is None:
-                lines.append(f"| {name} | - | {result.not_run} | | | | |")
+                lines.append(f"| {name} | - | {result.not_run} | | | | | |")
                 continue
             summary = result.summary or {}
             finals = summary.get("final_adherence", [])
             reached = summary.get("steps_to_99", [])
-            bound = LENGTH_BOUNDS.get(name)
-            for i, trial in enumerate(result.evaluation["evaluation"]["trials"]):
+            bound, aim = LENGTH_BOUNDS.get(name), AIMS.get(name)
+            trials = result.evaluation["evaluation"]["trials"]
+            met = sum(t["adherence_rate"] >= aim for t in trials) if aim else 0
+            for i, trial in enumerate(trials):
                 ratio = trial["length_ratio"]
                 cells = [f"{trial['adherence_rate']:.3f}",
                          "-" if ratio is None else f"{ratio:.2f}",
@@ -366,7 +369,8 @@ def _per_trial_lines(results: dict[str, Result]) -> list[str]:
                          f"{ratio / bound:.2f} (bound {bound})",
                          f"{finals[i]:.3f}" if i < len(finals) else "-",
                          ("never" if reached[i] is None else _millions(reached[i]))
-                         if i < len(reached) else "-"]
+                         if i < len(reached) else "-",
+                         f"≥ {aim:.2f} in {met}/{len(trials)} trials" if aim and i == 0 else ""]
                 lines.append(f"| {name} | {i} | " + " | ".join(cells) + " |")
     return lines
 

@@ -107,6 +107,9 @@ SHORT_STEPS = 2_000_000
 LENGTH_BOUNDS = {"exp4-B-abstract-short": 1.244}
 """Exact lower bound on the mean length / optimum of any adherent policy of the setting's
 observation (notes/exp4-length-bound.md); the report gives each trial's ratio to it."""
+AIMS = {"transfer-yard": 0.80, "transfer-yard-5": 0.80, "transfer-yard-b2": 0.95,
+        "exp4-B-abstract-short": 0.99}
+"""The evaluated adherence each trial of these settings is meant to reach."""
 _NOT_PAPER = Finding("not in the paper", None)
 # the sources: stores only (StoreVaried-v0: half the episodes' payments hand the item over),
 # Goods drawn from 9 items, and `near` at radius 1, so that the robot sees when it may pay

@@ -110,6 +110,10 @@ class VariedStoreEnv(StoreEnv):
         at, near, has = self.relations(nxt, params)
         return nxt, self.one_agent_frame(active, frame["used"][0], at, has, near)
 
+    def shortest_plan(self, env, params, state):
+        from normrl.envs.varied_store.planner import shortest_plan
+        return shortest_plan(env, params, state)
+
     def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
         from normrl.envs.store import viewer
 
