@@ -149,3 +149,18 @@ def test_the_reproduce_parser_does_not_import_jax():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_all_includes_exp5(monkeypatch, tmp_path):
+    import normrl.experiments.exp5
+    import normrl.experiments.runner
+    from normrl.experiments.cli import run_reproduce
+
+    calls = []
+    monkeypatch.setattr(normrl.experiments.exp5, "run_exp5",
+                        lambda out, **kw: calls.append(("exp5", out)))
+    monkeypatch.setattr(normrl.experiments.runner, "reproduce",
+                        lambda names, out, budget, progress=None: calls.append(("table", names))
+                        or [])
+    run_reproduce(_parse("all", "--quick", "--out", str(tmp_path)))
+    assert calls == [("exp5", f"{tmp_path}/exp5"), ("table", ["all"])]

@@ -33,7 +33,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from normrl.envs.store.env import StoreEnv
-from normrl.envs.store.generator import random_injection
 from normrl.envs.store.types import BACKWARD, FORWARD, LEFT, RIGHT, TRANSFER
 from normrl.envs.varied_store.types import VariedParams, VariedState
 from normrl.institution.model import Institution
@@ -79,8 +78,8 @@ class VariedStoreEnv(StoreEnv):
 
     def start(self, key: jax.Array, params: VariedParams) -> VariedState:
         base = super().start(key, params)
-        k_items, _, _ = jax.random.split(key, 3)  # the store's placement key
-        shelf = random_injection(k_items, self.num_items, len(self.layout.shelves))
+        shelf = jnp.argmax(jnp.all(base.item_cell[:, None, :] == self._shelves[None], axis=-1),
+                           axis=1).astype(jnp.int32)  # the shelf cell of each placed item
         k_slow, k_hand, k_absent, k_delay, k_move = jax.random.split(jax.random.fold_in(key, 1), 5)
         absent = jax.random.uniform(k_absent, (self.num_items,)) < params.absent_rate
         delay = jax.random.randint(k_delay, (self.num_items,), 1, params.absent_steps + 1)
