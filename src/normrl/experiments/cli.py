@@ -24,8 +24,8 @@ def add_reproduce_parser(subparsers) -> None:
                     "continue an interrupted reproduce: finished settings are skipped, "
                     "interrupted ones resume from their checkpoint.")
     parser.add_argument("experiments", nargs="*", default=["all"], metavar="EXPERIMENT",
-                        help=f"all (default), {names}, exp5 (two agents; only when named), "
-                             "or single settings: "
+                        help=f"all (default: every experiment, exp5 included), {names}, "
+                             "exp5 (two agents), or single settings: "
                              f"{', '.join(s.name for s in SETTINGS)}")
     parser.add_argument("--seeds", type=int, default=None,
                         help=f"trials per setting (default: {Budget.seeds}; --quick: "
@@ -68,11 +68,11 @@ def budget_from_args(args: argparse.Namespace) -> Budget:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     names, budget = list(args.experiments), budget_from_args(args)
-    if "exp5" in names:  # two agents: trained by independent PPO, reported beside the table
+    if "exp5" in names or "all" in names:  # two agents: independent PPO, beside the table
         # lazy: the normrl command starts without JAX
         from normrl.experiments.exp5 import run_exp5
 
-        names.remove("exp5")
+        names = [n for n in names if n != "exp5"]
         # shaping B (restart_after_violation), the family that learned Experiment 4 best: with
         # transitions the 13-item market stayed at 0.19 joint adherence after 10 x 2M steps
         config = with_preset(TrainConfig(env="Market-v0", institution="market", view="abstract",
@@ -82,7 +82,6 @@ def run_reproduce(args: argparse.Namespace) -> int:
                  config=config)
         print(f"reproduce: exp5 written to {args.out}/exp5/ (curves.json, summary.json, exp5.png)")
         if not names:  # the report reads exp5 back from OUT/exp5 (its row and figure)
-
             print(f"reproduce: see {write_report(args.out)}")
             return 0
     done = reproduce(names, args.out, budget, progress=args.progress)
