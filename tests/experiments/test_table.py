@@ -76,7 +76,8 @@ def test_the_transfer_settings_train_in_stores_only():
     assert short.budget(None) == 2_000_000 and dict(short.config)["hidden"] == (256, 256, 256)
     # the paper's settings keep the reproduce's preset and no configuration of their own
     assert all(not s.preset and not s.config for s in SETTINGS
-               if isinstance(s, Training) and s.experiment not in ("transfer", "exp4-short"))
+               if isinstance(s, Training)
+               and s.experiment not in ("transfer", "exp4-short", "safe"))
 
 
 def test_a_setting_config_sits_between_its_preset_and_the_budget_overrides(tmp_path):

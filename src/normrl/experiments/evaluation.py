@@ -20,7 +20,8 @@ from normrl.semantics.reference import VIOLATED
 from normrl.train.checkpoint import read_header
 from normrl.train.config import TrainConfig
 from normrl.train.evaluate import (MemoryPolicy, check_layout, choose, config_for,
-                                   load_trial_params, planner_optimum, run_episodes)
+                                   load_trial_params, planner_optimum, run_episodes,
+                                   shielded_env, split_mask)
 from normrl.train.masking import masked_logits
 from normrl.train.networks import initial_memory, policy_step
 from normrl.train.run import make_env
