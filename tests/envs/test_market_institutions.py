@@ -168,3 +168,27 @@ def test_vmaps_over_a_batch_with_two_institutions():
     assert reward.shape == (batch, 2)
     assert info["institutions"]["Courtesy"]["ns"].shape == (batch, 2)
     assert states.extra_ns[0].shape == (batch, 2)
+
+
+def test_wrap_takes_extra_institutions_as_make_does():
+    """``normrl.wrap(..., extras=...)`` from the setting files is the environment ``make``
+    builds: the same steps, rewards and both institutions' norm states."""
+    from normrl.envs.lattice import world_frame
+
+    env, params, step, state = staged()
+    files = "institutions/"
+    wrapped = normrl.wrap(env.env, files + "market.yaml", files + "market-3.domain.yaml",
+                          files + "market.grounding.yaml", labeling=world_frame,
+                          reward="transitions",
+                          extras=[(files + "courtesy.yaml",
+                                   files + "courtesy-market.grounding.yaml")])
+    mine = wrapped.make_params(inner=params.inner)
+    ours, theirs = run(jax.jit(wrapped.step), mine, state, BUMPY), run(step, params, state, BUMPY)
+    for (s1, r1, t1, i1), (s2, r2, t2, i2) in zip(ours, theirs):
+        np.testing.assert_array_equal(r1, r2)
+        assert t1 == t2
+        for name in ("Market", "Courtesy"):
+            np.testing.assert_array_equal(i1["institutions"][name]["ns"],
+                                          i2["institutions"][name]["ns"])
+    with pytest.raises(ValueError, match="extra groundings"):
+        wrapped.make_params(inner=params.inner, extra_groundings=[None, None])

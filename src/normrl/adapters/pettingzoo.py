@@ -27,7 +27,7 @@ from normrl.semantics.reference import FULFILLED, VIOLATED
 
 
 def _make(env_id: str, **kwargs: Any):
-    from normrl.envs.market.env import ENV_ID, make_market
+    from normrl.envs.market.make import ENV_ID, make_market
 
     if env_id.removeprefix("normrl/") != ENV_ID:
         # the single-agent worlds are gymnasium environments (normrl.adapters.gymnasium)

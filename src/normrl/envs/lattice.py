@@ -10,7 +10,9 @@ swaps in the wrapper's draw.
 
 A world class writes only what is its own: ``start`` (the first state), ``transition`` (the
 preconditions, the effects and the frame), ``sensed`` (what its rays see besides the static
-base) and ``relations`` (``at``, ``near``, ``has``), plus its params class and constants.
+base) and ``relations`` (``at``, ``near``, ``has``), plus its params class and constants. A
+world with several agents (``AGENT_AXIS``) keeps a leading agent axis on every per-agent state
+field, takes one action per agent and observes per agent; ``behavior`` maps the actions.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ class LatticeWorld(Environment[State, Params]):
     DEFAULT_GROUNDING: dict = {}
     PARAMS: Any = None  # the world's params class: masks, max_steps, transfer_range, ...
     observe_at: bool = False  # whether the observation ends with ``at`` (views.py)
+    AGENT_AXIS: bool = False  # per-agent fields, actions and observations have an agent axis
 
     def setup(self, institution: Institution, domain, view: str, observe_at: bool,
               items: tuple[str, ...]) -> None:
@@ -66,7 +69,8 @@ class LatticeWorld(Environment[State, Params]):
         self.institution, self.domain = institution, domain
         self.view, self.observe_at = views.check_view(view), observe_at
         self._is_item = jnp.asarray([o in items for o in domain.objects])
-        self._can = jnp.asarray(domain.can_matrix()[0])
+        can = domain.can_matrix()
+        self._can = jnp.asarray(can if self.AGENT_AXIS else can[0])
         self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
         self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
 
@@ -124,23 +128,33 @@ class LatticeWorld(Environment[State, Params]):
 
     def step(self, key: jax.Array, state, action: jax.Array, params):
         del key  # the lattice worlds are deterministic given their state
-        behavior = views.action_behaviors(self.view, params.masks, self._can,
-                                          self.MOVEMENT_BEHAVIORS)[action]
-        state, frame = self.transition(state, behavior, params)
+        state, frame = self.transition(state, self.behavior(action, params), params)
         truncated = state.t >= params.max_steps
-        return (self.observe(state, params), state, jnp.float32(0.0), jnp.bool_(False),
-                truncated, {"frame": frame})
+        # the world pays nothing: the norm wrapper adds the norm reward (one per agent)
+        reward = jnp.zeros(self._can.shape[:-1], jnp.float32)
+        return (self.observe(state, params), state, reward, jnp.bool_(False), truncated,
+                {"frame": frame})
+
+    def behavior(self, action: jax.Array, params) -> jax.Array:
+        """The behavior ``action`` performs (-1: none)."""
+        return views.action_behaviors(self.view, params.masks, self._can,
+                                      self.MOVEMENT_BEHAVIORS)[action]
 
     def observe(self, state, params) -> jax.Array:
         cells, codes = self.sensed(state)
-        hit_code, hit_dist = self._caster.cast(state.pos, state.heading, cells, codes)
         at, near, has = self.relations(state, params)
         table = views.tag_table(self.view, params.masks, self._is_item, self.num_arts)
-        return views.observation(self.view, table=table, hit_code=hit_code, hit_dist=hit_dist,
-                                 heading=state.heading, motion=state.motion,
-                                 executed=state.executed, near=near, has=has,
-                                 masks=params.masks, is_item=self._is_item,
-                                 num_arts=self.num_arts, at=at if self.observe_at else None)
+
+        def one(pos, heading, motion, executed, near, has, at):
+            hit_code, hit_dist = self._caster.cast(pos, heading, cells, codes)
+            return views.observation(self.view, table=table, hit_code=hit_code,
+                                     hit_dist=hit_dist, heading=heading, motion=motion,
+                                     executed=executed, near=near, has=has, masks=params.masks,
+                                     is_item=self._is_item, num_arts=self.num_arts,
+                                     at=at if self.observe_at else None)
+
+        own = (state.pos, state.heading, state.motion, state.executed, near, has, at)
+        return jax.vmap(one)(*own) if self.AGENT_AXIS else one(*own)
 
     # -- what each world writes -----------------------------------------------------------
     def start(self, key: jax.Array, params) -> State:
@@ -156,7 +170,7 @@ class LatticeWorld(Environment[State, Params]):
         raise NotImplementedError
 
     def relations(self, state, params) -> tuple[jax.Array, jax.Array, jax.Array]:
-        """``(at, near, has)`` bool[O] after the step."""
+        """``(at, near, has)`` bool[O] (bool[A, O] with an agent axis) after the step."""
         raise NotImplementedError
 
     @staticmethod

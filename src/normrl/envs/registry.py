@@ -28,6 +28,13 @@ Parameters (all keyword, all optional):
 * ``max_steps`` (2000), ``transfer_range`` (2), ``near_radius`` (2).
 * ``observe_at``: end the observation with ``at`` per object or art (default False; it
   changes the observation size, see :mod:`normrl.envs.views`).
+* ``extra_institutions``: further institutions monitored on the same trajectory, each a name,
+  path or :class:`~normrl.institution.Institution`, or an ``(institution, grounding)`` pair
+  (default grounding: the world's, restricted to the institution's names); one norm wrapper
+  over all of them (:mod:`normrl.functional.institutions`), e.g. Market-v0 with
+  ``("courtesy",)``.
+* ``accept_range`` (2, Market-v0 only): how far the seller may stand from a payer it takes
+  a payment from.
 """
 
 from __future__ import annotations
@@ -50,9 +57,10 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class EnvEntry:
-    """One registered id. ``world(institution, items, view, observe_at)`` builds a
-    label-emitting world (:class:`normrl.envs.lattice.LatticeWorld`); a multi-agent entry's
-    ``make`` builds the environment and its params itself."""
+    """One registered id. ``world(institution, items, view, observe_at, extras)`` builds a
+    label-emitting world (:class:`normrl.envs.lattice.LatticeWorld`; ``extras`` are the
+    further institutions the wrapper will monitor, for a world's viewer to name); an entry
+    with ``make`` builds the environment and its params itself."""
 
     world: Callable[..., Any] | None
     institution: str = "store-basic"
@@ -61,7 +69,7 @@ class EnvEntry:
 
 
 def _store(num_items: int | None):
-    def world(institution, items, view, observe_at):
+    def world(institution, items, view, observe_at, extras):
         # JAX loads when an environment is built: the CLI reads ENV_IDS without it
         from normrl.envs.store.env import StoreEnv
 
@@ -73,7 +81,7 @@ def _store(num_items: int | None):
     return world
 
 
-def _factory_yard(institution, items, view, observe_at):
+def _factory_yard(institution, items, view, observe_at, extras):
     from normrl.envs.factory_yard.env import FactoryYardEnv  # JAX loads when one is built
 
     if items is not None:
@@ -81,17 +89,18 @@ def _factory_yard(institution, items, view, observe_at):
     return FactoryYardEnv(institution, view=view, observe_at=observe_at)
 
 
-def _market(*args, **kwargs):
-    from normrl.envs.market.env import make_market  # JAX loads when an environment is built
+def _market(institution, items, view, observe_at, extras):
+    from normrl.envs.market.env import MarketEnv  # JAX loads when an environment is built
 
-    return make_market(*args, **kwargs)
+    return MarketEnv(institution, num_items=items or 13, view=view, observe_at=observe_at,
+                     extras=extras)
 
 
 REGISTRY: dict[str, EnvEntry] = {
     "Store-v0": EnvEntry(_store(None)),
     "Store3-v0": EnvEntry(_store(3)),
     "FactoryYard-v0": EnvEntry(_factory_yard),
-    "Market-v0": EnvEntry(None, "market", multi_agent=True, make=_market),
+    "Market-v0": EnvEntry(_market, "market", multi_agent=True),
 }
 ENV_IDS = tuple(k for k, e in REGISTRY.items() if not e.multi_agent)
 # environments with an agent axis (actions int[A], rewards float[A]): PettingZoo, not Gymnasium
@@ -110,29 +119,33 @@ def register(env_id: str, entry: EnvEntry) -> None:
 
 @lru_cache(maxsize=64)
 def _env(name: str, inst: Institution, items: int | None, view: str,
-         observe_at: bool = False) -> Any:
+         observe_at: bool = False, extras: tuple[Institution, ...] = ()) -> Any:
     # environments hold no episode data, so one object per configuration is shared, and with
     # it the functions jitted on it (``env.jit_step``, the planner's expander)
-    from normrl.envs.lattice import world_frame  # JAX loads when an environment is built
+    from normrl.envs.lattice import default_grounding, world_frame  # JAX loads here
     from normrl.functional.core import NormEnv
 
     entry = REGISTRY.get(name)
     if entry is None or entry.world is None:
         raise ValueError(f"unknown environment '{name}'; expected one of {', '.join(ENV_IDS)}")
-    world = entry.world(inst, items, view, observe_at)
-    return NormEnv(world, inst, world.domain, world.default_grounding(), world_frame)
+    world = entry.world(inst, items, view, observe_at, extras)
+    return NormEnv(world, inst, world.domain, world.default_grounding(), world_frame,
+                   extras=[(e, default_grounding(e, world.DEFAULT_GROUNDING)) for e in extras])
 
 
 def make(name: str, *, institution: str | Path | Institution | None = None,
          items: int | None = None, view: str = "standard", reward: str = "adherence",
          grounding: Grounding | dict | str | Path | None = None,
          goods: str | Sequence[str] | None = None, max_steps: int = 2000,
-         observe_at: bool = False, **world: Any) -> tuple[Environment, Any]:
+         observe_at: bool = False, extra_institutions: Sequence[Any] = (),
+         **world: Any) -> tuple[Environment, Any]:
     """Build a registered environment and its params (see the module docstring); a
     ``module:factory`` name calls ``factory(...)`` with those of these options its signature
     names, and must return ``(env, params)``."""
     name = name.removeprefix("normrl/")
     if ":" in name:
+        if extra_institutions:
+            world["extra_institutions"] = extra_institutions
         return from_path(name, institution=institution, items=items, view=view, reward=reward,
                          grounding=grounding, goods=goods, max_steps=max_steps,
                          observe_at=observe_at, **world)
@@ -140,16 +153,22 @@ def make(name: str, *, institution: str | Path | Institution | None = None,
     if entry is not None and entry.make is not None:
         return entry.make(name, institution=institution or entry.institution, items=items,
                           view=view, reward=reward, grounding=grounding, goods=goods,
-                          max_steps=max_steps, observe_at=observe_at, **world)
+                          max_steps=max_steps, observe_at=observe_at,
+                          extra_institutions=extra_institutions, **world)
     default = entry.institution if entry is not None else "store-basic"
-    env = _env(name, resolve_institution(institution or default), items, view, observe_at)
+    pairs = [e if isinstance(e, tuple) else (e, None) for e in extra_institutions]
+    extras = tuple(resolve_institution(i) for i, _ in pairs)
+    env = _env(name, resolve_institution(institution or default), items, view, observe_at,
+               extras)
     base = resolve_grounding(grounding, env.default_grounding())
     if goods is None:
         groundings = [base]
     else:
         names = [goods] if isinstance(goods, str) else list(goods)
         groundings = [base.replace(arts={"Goods": g}) for g in names]
-    params = env.make_params(groundings, reward_family=reward, max_steps=max_steps, **world)
+    extra_groundings = [None if g is None else resolve_grounding(g, base) for _, g in pairs]
+    params = env.make_params(groundings, reward_family=reward, max_steps=max_steps,
+                             extra_groundings=extra_groundings or None, **world)
     return env, params
 
 

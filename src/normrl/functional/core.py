@@ -21,6 +21,14 @@ never recompiles. Both read through to the inner ones: ``state.pos`` is ``state.
 
 A world whose observation or actions depend on the grounding (normrl's abstract view) defines
 ``ground(params, masks) -> params``; the wrapper calls it with each episode's grounding.
+
+``extras=[(institution, grounding), ...]`` monitors further institutions on the same
+trajectory, each with one fixed grounding (:mod:`normrl.functional.institutions`): the state
+keeps their groundings, monitors and norm states in ``extra_masks``, ``extra_monitor`` and
+``extra_ns``, the params their groundings in ``extra_groundings``, ``info["institutions"]``
+has each institution's ``ns``, ``cost``, ``adheres`` and ``final`` by name, and the reward and
+the endings are over the norms of all of them. Without extras these are empty and the wrapper
+is the single-institution one.
 """
 
 from __future__ import annotations
@@ -47,6 +55,7 @@ from normrl.grounding import Grounding, GroundingMasks
 from normrl.rewards import RewardCarry, RewardParams, norm_reward, reward_init
 from normrl.semantics.monitor import Monitor, MonitorState
 from normrl.setting import resolve_setting
+from normrl.functional import institutions as several
 from normrl.functional.frame import FrameSpec, LabelingError, as_frame
 from normrl.functional.shield import VIOLATED
 
@@ -79,6 +88,10 @@ class NormState(_ReadThrough):
     monitor: MonitorState
     carry: RewardCarry
     ns: jax.Array  # int8[N]: each norm's state after the last step
+    # per extra institution, in ``NormEnv.extras`` order: its grounding, monitor and states
+    extra_masks: tuple[GroundingMasks, ...] = ()
+    extra_monitor: tuple[MonitorState, ...] = ()
+    extra_ns: tuple[jax.Array, ...] = ()
 
 
 @chex.dataclass(frozen=True, mappable_dataclass=False)
@@ -86,7 +99,8 @@ class NormParams(_ReadThrough):
     inner: Any  # the inner environment's params
     groundings: GroundingMasks  # G stacked candidates, leading axis G
     grounding_logits: jax.Array  # float32[G]: their log-weights
-    reward: RewardParams
+    reward: RewardParams  # over the norms of every institution, the main one's first
+    extra_groundings: tuple[GroundingMasks, ...] = ()  # one per extra institution
 
 
 # chex sets its own ``replace`` on the class; this one also reaches the inner fields
@@ -140,7 +154,8 @@ class NormEnv(Environment[NormState, NormParams]):
 
     def __init__(self, env: Any, institution, domain, grounding: Grounding, labeling: Labeling,
                  reward: str = "adherence", groundings: Grounding | Sequence[Grounding] | None
-                 = None, weights: Sequence[float] | None = None, observe_norms: bool = False):
+                 = None, weights: Sequence[float] | None = None, observe_norms: bool = False,
+                 extras: Sequence[tuple[Any, Grounding]] = ()):
         check_protocol(env)
         if not callable(labeling):
             raise LabelingError(f"labeling must be a function (state, action, next_state, "
@@ -150,6 +165,11 @@ class NormEnv(Environment[NormState, NormParams]):
         self.reward_family = reward
         RewardParams.for_family(reward, len(institution.norms))  # one error for a bad family
         self.monitor = Monitor(institution)
+        self.extras = tuple(i for i, _ in extras)
+        several.check_names((institution,) + self.extras)
+        self.extra_monitors = tuple(Monitor(i) for i in self.extras)
+        # refused here if not admissible, as the main grounding is
+        self._extra_masks = tuple(self._extra_masks_of(i, g) for i, g in extras)
         self.spec = FrameSpec.of(domain)
         self.name = getattr(env, "name", type(env).__name__)
         self._candidates = (groundings, weights)
@@ -166,16 +186,32 @@ class NormEnv(Environment[NormState, NormParams]):
     def num_agents(self) -> int:
         return len(self.domain.agents)
 
+    @property
+    def monitors(self) -> tuple[Monitor, ...]:
+        """The main institution's monitor, then the extras'."""
+        return (self.monitor,) + self.extra_monitors
+
+    @property
+    def institutions(self) -> tuple:
+        """The main institution, then the extras."""
+        return (self.institution,) + self.extras
+
+    def _extra_masks_of(self, institution, grounding: Grounding) -> GroundingMasks:
+        return several.fixed_masks(grounding.masks(institution, self.domain))
+
     def default_grounding(self) -> Grounding:
         return self.grounding
 
     def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
                     weights: Sequence[float] | None = None, reward_family: str | None = None,
                     inner: Any = None, reward: RewardParams | None = None,
+                    extra_groundings: Sequence[Grounding | None] | None = None,
                     **inner_kwargs: Any) -> NormParams:
         """Params for a fixed grounding or a sampler over several (drawn with ``weights``);
         ``inner`` (default: the inner env's ``make_params(**inner_kwargs)`` or its default
-        params) and ``reward`` (default: ``reward_family``'s parameters)."""
+        params), ``reward`` (default: ``reward_family``'s parameters over every institution's
+        norms) and ``extra_groundings``, one per extra institution (None: the one it was
+        wrapped with)."""
         if groundings is None and weights is None:
             groundings, weights = self._candidates
         masks, logits = grounding_candidates(self, groundings, weights)
@@ -185,8 +221,16 @@ class NormEnv(Environment[NormState, NormParams]):
         elif inner_kwargs:
             raise TypeError(f"give either inner params or {', '.join(inner_kwargs)}, not both")
         if reward is None:
-            reward = RewardParams.for_family(reward_family or self.reward_family, self.num_norms)
-        return NormParams(inner=inner, groundings=masks, grounding_logits=logits, reward=reward)
+            reward = several.joint_reward_params(reward_family or self.reward_family,
+                                                 self.monitors)
+        given = list(extra_groundings or [None] * len(self.extras))
+        if len(given) != len(self.extras):
+            raise ValueError(f"{len(given)} extra groundings for {len(self.extras)} extra "
+                             "institutions")
+        extra = tuple(default if g is None else self._extra_masks_of(i, g)
+                      for i, g, default in zip(self.extras, given, self._extra_masks))
+        return NormParams(inner=inner, groundings=masks, grounding_logits=logits, reward=reward,
+                          extra_groundings=extra)
 
     def default_params(self) -> NormParams:
         return self.make_params()
@@ -208,9 +252,14 @@ class NormEnv(Environment[NormState, NormParams]):
         masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
         obs, inner = self.env.reset(k_inner, self._ground(params, masks))
         monitor = self.monitor.init(masks)
+        extra = tuple(m.init(g) for m, g in zip(self.extra_monitors, params.extra_groundings))
+        extra_ns = tuple(e.ns for e in extra)
+        every_ns = several.joined((monitor.ns,) + extra_ns)
         state = NormState(inner=inner, masks=masks, monitor=monitor,
-                          carry=reward_init(monitor.ns), ns=monitor.ns)
-        return self._observe(obs, monitor.ns), state
+                          carry=reward_init(every_ns), ns=monitor.ns,
+                          extra_masks=params.extra_groundings, extra_monitor=extra,
+                          extra_ns=extra_ns)
+        return self._observe(obs, every_ns), state
 
     def label(self, state: Any, action: Any, next_state: Any, info: dict) -> dict:
         """The labeling function's frame, checked against the domain."""
@@ -229,15 +278,26 @@ class NormEnv(Environment[NormState, NormParams]):
         obs, inner, reward, terminated, truncated, info = split_step(out, f"environment {self._kind}")
         frame = self.label(state.inner, action, inner, info)
         monitor, ns, final = self.monitor.step(state.monitor, frame)
-        carry, norm, ends = norm_reward(params.reward, state.carry, state.ns, ns,
-                                        self.monitor.norm_agents(state.masks),
-                                        jnp.any(state.masks.role, axis=0))
+        # every extra institution reads the same frame: one trajectory, several normative views
+        extra = [m.step(s, frame) for m, s in zip(self.extra_monitors, state.extra_monitor)]
+        extra_ns = tuple(e[1] for e in extra)
+        every_ns = several.joined((ns,) + extra_ns)
+        all_masks = (state.masks,) + state.extra_masks
+        carry, norm, ends = norm_reward(params.reward, state.carry,
+                                        several.joined((state.ns,) + state.extra_ns), every_ns,
+                                        several.norm_agents(self.monitors, all_masks),
+                                        several.role_agents(all_masks))
         terminated = terminated | ends
         truncated = truncated & ~terminated
-        state = NormState(inner=inner, masks=state.masks, monitor=monitor, carry=carry, ns=ns)
+        state = NormState(inner=inner, masks=state.masks, monitor=monitor, carry=carry, ns=ns,
+                          extra_masks=state.extra_masks,
+                          extra_monitor=tuple(e[0] for e in extra), extra_ns=extra_ns)
         info.update(norm_info(ns, final), cost_vector=(ns == VIOLATED).astype(jnp.int32))
-        return self._observe(obs, ns), state, self._add_reward(reward, norm), terminated, \
-            truncated, info
+        if self.extras:
+            info["institutions"] = several.institutions_info(
+                self.institutions, (ns,) + extra_ns, (final,) + tuple(e[2] for e in extra))
+        return self._observe(obs, every_ns), state, self._add_reward(reward, norm), \
+            terminated, truncated, info
 
     def _add_reward(self, reward, norm: jax.Array) -> jax.Array:
         reward = jnp.asarray(reward, jnp.float32)
@@ -257,13 +317,14 @@ class NormEnv(Environment[NormState, NormParams]):
     def observe(self, state: NormState, params: NormParams) -> jax.Array:
         """The observation of ``state``, for an inner world that has ``observe(state, params)``."""
         return self._observe(self.env.observe(state.inner, self._ground(params, state.masks)),
-                             state.ns)
+                             several.joined((state.ns,) + state.extra_ns))
 
     # -- what the inner environment has ----------------------------------------------------
     @property
     def observation_size(self) -> int:
         size = self.env.observation_size
-        return size + 3 * self.num_norms if self.observe_norms else size
+        every = sum(m.num_norms for m in self.monitors)
+        return size + 3 * every if self.observe_norms else size
 
     @property
     def num_actions(self) -> int:
@@ -301,7 +362,7 @@ class NormEnv(Environment[NormState, NormParams]):
 def wrap(env: Any, *setting: Any, labeling: Labeling, reward: str = "adherence",
          groundings: Grounding | Sequence[Grounding] | None = None,
          weights: Sequence[float] | None = None, observe_norms: bool = False,
-         check: bool = True) -> NormEnv:
+         extras: Sequence[tuple[Any, Any]] = (), check: bool = True) -> NormEnv:
     """``env`` with the institution of ``setting`` (a Setting, setting file paths, or an
     institution, a domain and a grounding, objects or paths, as ``load_setting`` takes them).
 
@@ -309,12 +370,16 @@ def wrap(env: Any, *setting: Any, labeling: Labeling, reward: str = "adherence",
     mapping ``{class: bool array}``; it must be pure JAX. ``reward`` is a family of
     :mod:`normrl.rewards`, added to the inner reward. ``groundings``/``weights``: the candidate
     groundings an episode draws from (default: the setting's). ``observe_norms`` appends each
-    norm's state, one-hot, to the observation. With ``check`` the step is traced once here
+    norm's state, one-hot, to the observation. ``extras``: further ``(institution, grounding)``
+    pairs (objects or paths) monitored on the same trajectory, over the setting's domain
+    (:mod:`normrl.functional.institutions`). With ``check`` the step is traced once here
     (:meth:`NormEnv.check`), so bad input fails at wrap time.
     """
     s = resolve_setting(*setting)
+    pairs = [(e.institution, e.grounding)
+             for e in (resolve_setting(i, s.domain, g) for i, g in extras)]
     wrapped = NormEnv(env, s.institution, s.domain, s.grounding, labeling, reward, groundings,
-                      weights, observe_norms)
+                      weights, observe_norms, pairs)
     if check:
         wrapped.check()
     return wrapped

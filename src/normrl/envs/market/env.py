@@ -28,20 +28,19 @@ Environment card
   :mod:`normrl.envs.views`. Standard actions: each robot's own behaviors (8 and 7, padded to 8;
   ``valid_actions`` marks the real ones); abstract: movement + one per act (8 each; an act
   that grounds no behavior of the robot does nothing).
-* Rewards ``float32[2]`` from :func:`normrl.rewards.norm_reward`: the adherence reward to
-  every robot grounded to a role, each norm's shaping to the robots of its roles.
+* The world emits the frame of each step (``info["frame"]``) and truncates at ``max_steps``;
+  ``normrl.make("Market-v0")`` wraps it (:func:`normrl.wrap`), so the rewards are
+  ``float32[2]`` from :func:`normrl.rewards.norm_reward`: the adherence reward to every robot
+  grounded to a role, each norm's shaping to the robots of its roles.
 * Institution: ``institutions/market.yaml`` (store-basic + Seller, ReceivePayment,
   ``mustAt(Seller, ReceivePayment, PayPlace)``, ``equals(Pay, ReceivePayment)``), plus any
-  extra institutions on the same trajectory (``extra_institutions=("courtesy",)``:
-  :mod:`normrl.envs.market.concurrent`).
+  extra institutions on the same trajectory (``extra_institutions=("courtesy",)``, one
+  wrapper over several institutions: :mod:`normrl.functional.institutions`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from functools import lru_cache
-from pathlib import Path
-from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -49,19 +48,15 @@ import numpy as np
 
 from normrl.domain import Domain
 from normrl.envs import views
-from normrl.envs.base import (
-    grounding_candidates,
-    norm_info,
-    sample_grounding,
-)
 from normrl.envs.lattice import (
+    RAY_LENGTH,
     LatticeWorld,
     RayCaster,
     absent_to_outside,
     cast_rays,
     chebyshev,
 )
-from normrl.envs.market import concurrent
+from normrl.envs.market import viewer
 from normrl.envs.market.generator import LAYOUTS, Layout, sample_market
 from normrl.envs.market.types import (
     ACCEPT,
@@ -85,15 +80,9 @@ from normrl.envs.market.types import (
     MarketParams,
     MarketState,
 )
-from normrl.envs.lattice import DIRECTIONS, RAY_LENGTH, RAYS, default_grounding
-from normrl.envs.specs import resolve_grounding, resolve_institution
-from normrl.envs.store.generator import FREE, ray_table
+from normrl.envs.store.generator import FREE
 from normrl.envs.store.types import ITEMS_13
-from normrl.grounding import Grounding
 from normrl.institution.model import Institution
-from normrl.rewards import norm_reward, reward_init
-from normrl.semantics.monitor import Monitor
-from normrl.envs.market import viewer
 
 ENV_ID = "Market-v0"
 # also the Courtesy institution's (Customer, Staff, Bump): a default is restricted to the names
@@ -114,26 +103,22 @@ def market_domain(num_items: int) -> Domain:
 
 
 class MarketEnv(LatticeWorld[MarketState, MarketParams]):
-    """The market for one institution, size and view (these fix the array shapes), and any
-    extra institutions monitored on the same trajectory (:mod:`.concurrent`)."""
+    """The market world for one institution, size and view (these fix the array shapes);
+    ``extras`` are the further institutions the wrapper monitors, named by the viewer."""
 
     num_agents = len(AGENTS)
     agents = AGENTS
-    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS, NUM_RAYS = BEHAVIORS, MOVEMENT, RAYS
+    BEHAVIOR_NAMES, MOVEMENT_BEHAVIORS = BEHAVIORS, MOVEMENT
+    DEFAULT_GROUNDING, PARAMS, AGENT_AXIS = DEFAULT_GROUNDING, MarketParams, True
 
     def __init__(self, institution: Institution, num_items: int = 13,
-                 view: views.View = "standard", extras: Sequence[Institution] = (),
-                 observe_at: bool = False):
+                 view: views.View = "standard", observe_at: bool = False,
+                 extras: Sequence[Institution] = ()):
         if num_items not in LAYOUTS:
             raise ValueError(f"num_items must be one of {sorted(LAYOUTS)}, not {num_items}")
-        self.name = f"Market{num_items}"
-        self.institution, self.num_items, self.view = institution, num_items, views.check_view(view)
-        self.observe_at = observe_at
+        self.name, self.num_items = f"Market{num_items}", num_items
         self.extras: tuple[Institution, ...] = tuple(extras)
-        concurrent.check_names((institution,) + self.extras)
-        self.domain = market_domain(num_items)
-        self.monitor = Monitor(institution)
-        self.extra_monitors = tuple(Monitor(i) for i in self.extras)
+        self.setup(institution, market_domain(num_items), view, observe_at, ITEMS_13)
         self.layout = Layout.parse(LAYOUTS[num_items])
         objects = self.domain.objects
         self.register_obj, self.door_obj = objects.index("register"), objects.index("door")
@@ -142,11 +127,9 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
                                                          "D": self.door_obj}))
         self._fixed_cells = jnp.asarray([self.layout.fixed["R"], self.layout.fixed["D"]],
                                         dtype=jnp.int32)
-        self._is_item = jnp.asarray([o in ITEMS_13 for o in objects])
-        can = self.domain.can_matrix()
-        self._can = jnp.asarray(can)
         # standard view: each robot's own behaviors, padded with "does nothing" (-1); a bump
         # is what happens to a move, not something a robot can choose
+        can = self.domain.can_matrix()
         chosen = can & ~np.isin(np.arange(len(BEHAVIORS)), INVOLUNTARY)
         own = [np.flatnonzero(row) for row in chosen]
         table = np.full((len(AGENTS), max(map(len, own))), -1, np.int32)
@@ -154,9 +137,9 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
             table[a, : len(behaviors)] = behaviors
         self._standard_table = jnp.asarray(table)
         self._holds_items = jnp.arange(len(AGENTS)) == ROBBY  # the state has one ``held``
-        self._rays = tuple(jnp.asarray(a) for a in ray_table(RAY_LENGTH, RAYS))
         self._caster = RayCaster(self._rays, RAY_LENGTH, np.asarray(self._base))
-        self._dirs = jnp.asarray(DIRECTIONS, dtype=jnp.int32)
+        self._changing_codes = jnp.concatenate([2 + jnp.arange(num_items, dtype=jnp.int32),
+                                                (2 + self._robot_obj).astype(jnp.int32)])
         self._ray_hits = jax.jit(lambda cells, pos, heading: jax.vmap(
             self.cast_rays, (None, 0, 0))(self.codes(cells, pos), pos, heading))
 
@@ -187,42 +170,14 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
     def action_names(self) -> tuple[str, ...]:
         return self.agent_action_names[ROBBY]
 
-    # -- params ---------------------------------------------------------------------------
-    def default_grounding(self) -> Grounding:
-        return default_grounding(self.institution, DEFAULT_GROUNDING)
+    def world_params(self, accept_range: int = 2) -> dict:
+        return {"accept_range": jnp.int32(accept_range)}
 
-    @property
-    def monitors(self) -> tuple[Monitor, ...]:
-        """The main institution's monitor, then the extras'."""
-        return (self.monitor,) + self.extra_monitors
-
-    def make_params(self, groundings: Grounding | Sequence[Grounding] | None = None,
-                    weights: Sequence[float] | None = None, reward_family: str = "adherence",
-                    max_steps: int = 2000, transfer_range: int = 2, accept_range: int = 2,
-                    near_radius: int = 2,
-                    extra_groundings: Sequence[Grounding | None] | None = None) -> MarketParams:
-        """``groundings`` are the main institution's candidates (one drawn per episode);
-        ``extra_groundings`` one fixed grounding per extra institution (None: the default)."""
-        masks, logits = grounding_candidates(self, groundings, weights)
-        given = list(extra_groundings or [None] * len(self.extras))
-        if len(given) != len(self.extras):
-            raise ValueError(f"{len(given)} extra groundings for {len(self.extras)} extra "
-                             "institutions")
-        extra = tuple(concurrent.fixed_masks(
-            (g or default_grounding(inst, DEFAULT_GROUNDING)).masks(inst, self.domain))
-            for inst, g in zip(self.extras, given))
-        return MarketParams(
-            groundings=masks, grounding_logits=logits,
-            reward=concurrent.joint_reward_params(reward_family, self.monitors),
-            max_steps=jnp.int32(max_steps), transfer_range=jnp.int32(transfer_range),
-            accept_range=jnp.int32(accept_range), near_radius=jnp.int32(near_radius),
-            extra_groundings=extra)
-
-    def render(self, state: MarketState, extra: tuple[str, ...] = ()) -> np.ndarray:
-        """uint8[H, W, 3] picture of an unbatched state (:mod:`.viewer`)."""
+    def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
+        """uint8[H, W, 3] picture of an unbatched (wrapped) state (:mod:`.viewer`)."""
         return viewer.render(self, state, extra)
 
-    # -- dynamics -------------------------------------------------------------------------
+    # -- the world ------------------------------------------------------------------------
     def codes(self, item_cell: jax.Array, pos: jax.Array) -> jax.Array:
         """int8[H, W]: the store's codes with the items and both robots placed."""
         items = 2 + jnp.arange(self.num_items, dtype=jnp.int8)
@@ -230,12 +185,10 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
         codes = self._base.at[cells[:, 0], cells[:, 1]].set(items, mode="drop")
         return codes.at[pos[:, 0], pos[:, 1]].set((2 + self._robot_obj).astype(jnp.int8))
 
-    def changing_cells(self, item_cell: jax.Array, pos: jax.Array):
-        """``(cells int[N, 2], codes int[N])``: what :meth:`codes` writes into the base (the
-        robots last, so they show where they stand), for :class:`RayCaster`."""
-        codes = jnp.concatenate([2 + jnp.arange(self.num_items, dtype=jnp.int32),
-                                 (2 + self._robot_obj).astype(jnp.int32)])
-        return jnp.concatenate([item_cell, pos]), codes
+    def sensed(self, state: MarketState):
+        """What :meth:`codes` writes into the base (the robots last, so they show where they
+        stand), for :class:`RayCaster`."""
+        return jnp.concatenate([state.item_cell, state.pos]), self._changing_codes
 
     def cast_rays(self, codes: jax.Array, pos: jax.Array, heading: jax.Array):
         return cast_rays(self._rays, RAY_LENGTH, codes, pos, heading)
@@ -244,16 +197,15 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
         """``(hit_code int32[A, R], hit_dist float32[A, R])``, jitted (the viewer's rays)."""
         return self._ray_hits(state.item_cell, state.pos, state.heading)
 
-    def relations(self, pos: jax.Array, item_cell: jax.Array, held: jax.Array,
-                  near_radius: jax.Array):
+    def relations(self, state: MarketState, params: MarketParams):
         """``(at, near, has)`` bool[A, O]."""
-        cells = jnp.concatenate([item_cell, self._fixed_cells, pos])
+        cells = jnp.concatenate([state.item_cell, self._fixed_cells, state.pos])
         present = (cells[:, 0] >= 0)[None, :]
         present = present & (jnp.arange(cells.shape[0])[None, :] != self._robot_obj[:, None])
-        distance = chebyshev(cells[None, :, :], pos[:, None, :])
-        has = jnp.zeros((self.num_agents, cells.shape[0]), bool).at[ROBBY, held].set(
-            held >= 0, mode="drop")
-        return present & (distance <= 1), present & (distance <= near_radius), has
+        distance = chebyshev(cells[None, :, :], state.pos[:, None, :])
+        has = jnp.zeros((self.num_agents, cells.shape[0]), bool).at[ROBBY, state.held].set(
+            state.held >= 0, mode="drop")
+        return (present & (distance <= 1), present & (distance <= params.near_radius), has)
 
     def action_table(self, masks) -> jax.Array:
         """int32[A, num_actions]: the behavior each robot's action performs (-1 nothing)."""
@@ -262,38 +214,17 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
         return jax.vmap(lambda can: views.action_behaviors(self.view, masks, can, MOVEMENT))(
             self._can)
 
-    def observe(self, state: MarketState, params: MarketParams) -> jax.Array:
-        cells, codes = self.changing_cells(state.item_cell, state.pos)
-        at, near, has = self.relations(state.pos, state.item_cell, state.held, params.near_radius)
-        table = views.tag_table(self.view, state.masks, self._is_item, self.num_arts)
+    def behavior(self, action: jax.Array, params: MarketParams) -> jax.Array:
+        """int32[A]: the behavior each robot's action performs (-1: none)."""
+        return self.action_table(params.masks)[jnp.arange(self.num_agents), action]
 
-        def one(pos, heading, motion, executed, near, has, at):
-            hit_code, hit_dist = self._caster.cast(pos, heading, cells, codes)
-            return views.observation(self.view, table=table, hit_code=hit_code,
-                                     hit_dist=hit_dist, heading=heading, motion=motion,
-                                     executed=executed, near=near, has=has, masks=state.masks,
-                                     is_item=self._is_item, num_arts=self.num_arts,
-                                     at=at if self.observe_at else None)
-
-        return jax.vmap(one)(state.pos, state.heading, state.motion, state.executed, near, has,
-                             at)
-
-    def reset(self, key: jax.Array, params: MarketParams) -> tuple[jax.Array, MarketState]:
-        k_grounding, k_place = jax.random.split(key)
-        masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
-        item_cell, pos, heading = sample_market(k_place, self.layout, self.num_items)
-        monitor = self.monitor.init(masks)
-        extra = tuple(m.init(g) for m, g in zip(self.extra_monitors, params.extra_groundings))
+    def start(self, key: jax.Array, params: MarketParams) -> MarketState:
+        item_cell, pos, heading = sample_market(key, self.layout, self.num_items)
         a, b = self.num_agents, len(BEHAVIORS)
-        state = MarketState(
+        return MarketState(
             pos=pos, heading=heading, item_cell=item_cell, held=jnp.int32(-1),
             door_open=jnp.bool_(False), motion=jnp.zeros((a, 2), jnp.int32),
-            executed=jnp.zeros((a, b), bool), last=jnp.full(a, -1, jnp.int32),
-            t=jnp.int32(0), masks=masks, monitor=monitor,
-            carry=reward_init(jnp.concatenate([monitor.ns] + [e.ns for e in extra])),
-            ns=monitor.ns, extra_masks=params.extra_groundings, extra_monitor=extra,
-            extra_ns=tuple(e.ns for e in extra))
-        return self.observe(state, params), state
+            executed=jnp.zeros((a, b), bool), last=jnp.full(a, -1, jnp.int32), t=jnp.int32(0))
 
     def _possible(self, state: MarketState, params: MarketParams, behavior: jax.Array):
         """``(possible bool[A, B], front, back, item_in_front, bumped bool[A, A])``: the
@@ -325,10 +256,7 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
             axis=1)
         return possible & self._can, front, back, item_in_front, bumped
 
-    def step(self, key: jax.Array, state: MarketState, action: jax.Array, params: MarketParams):
-        del key  # deterministic given the state and both actions
-        table = self.action_table(state.masks)
-        behavior = table[jnp.arange(self.num_agents), action]
+    def transition(self, state: MarketState, behavior: jax.Array, params: MarketParams):
         possible, front, back, item_in_front, bumped = self._possible(state, params, behavior)
         chosen = jax.nn.one_hot(behavior, len(BEHAVIORS), dtype=bool)  # -1 -> all False
         active = chosen & possible
@@ -352,73 +280,17 @@ class MarketEnv(LatticeWorld[MarketState, MarketParams]):
         taken = picks & (jnp.arange(self.num_items) == picked)
         item_cell = jnp.where(taken[:, None], -1, state.item_cell)
         held = jnp.where(picks, picked, state.held).astype(jnp.int32)
+        nxt = MarketState(
+            pos=pos, heading=heading, item_cell=item_cell, held=held,
+            door_open=state.door_open | active[ROBBY, OPEN_DOOR], motion=pos - state.pos,
+            executed=state.executed | active,
+            last=jnp.where(bumps, BUMP, jnp.where(done_b, behavior, -1)), t=state.t + 1)
 
-        at, near, has = self.relations(pos, item_cell, held, params.near_radius)
+        at, near, has = self.relations(nxt, params)
         used = jnp.zeros(active.shape + (len(self.domain.objects),), bool)
         used = used.at[ROBBY, PICK, picked].set(picks)
         register = self.register_obj
         used = used.at[:, TRANSFER, register].set(active[:, TRANSFER] & at[:, register])
         used = used.at[:, ACCEPT, register].set(active[:, ACCEPT] & at[:, register])
         used = used.at[:, BUMP, self._robot_obj].set(bumped)  # whom each robot ran into
-        frame = {"active": active, "used": used, "at": at, "has": has, "near": near}
-        monitor, ns, final = self.monitor.step(state.monitor, frame)
-        # every extra institution reads the same frame: one trajectory, several normative views
-        extra = [m.step(s, frame) for m, s in zip(self.extra_monitors, state.extra_monitor)]
-        extra_ns, extra_final = tuple(e[1] for e in extra), tuple(e[2] for e in extra)
-        all_masks = (state.masks,) + state.extra_masks
-        carry, reward, terminated = norm_reward(
-            params.reward, state.carry, jnp.concatenate((state.ns,) + state.extra_ns),
-            jnp.concatenate((ns,) + extra_ns), concurrent.norm_agents(self.monitors, all_masks),
-            concurrent.role_agents(all_masks))
-        t = state.t + 1
-        truncated = (t >= params.max_steps) & ~terminated
-        state = MarketState(
-            pos=pos, heading=heading, item_cell=item_cell, held=held,
-            door_open=state.door_open | active[ROBBY, OPEN_DOOR], motion=pos - state.pos,
-            executed=state.executed | active,
-            last=jnp.where(bumps, BUMP, jnp.where(done_b, behavior, -1)), t=t,
-            masks=state.masks, monitor=monitor, carry=carry, ns=ns, extra_masks=state.extra_masks,
-            extra_monitor=tuple(e[0] for e in extra), extra_ns=extra_ns)
-        info = norm_info(ns, final)
-        info["institutions"] = concurrent.institutions_info(
-            (self.institution,) + self.extras, (ns,) + extra_ns, (final,) + extra_final)
-        info["frame"] = frame
-        return self.observe(state, params), state, reward, terminated, truncated, info
-
-
-@lru_cache(maxsize=16)
-def _market_env(institution: Institution, items: int, view: str,
-                extras: tuple[Institution, ...] = (), observe_at: bool = False) -> MarketEnv:
-    # one object per configuration, as the registry does, so jitted functions are shared
-    return MarketEnv(institution, num_items=items, view=view,  # type: ignore[arg-type]
-                     extras=extras, observe_at=observe_at)
-
-
-InstitutionSpec = str | Path | Institution
-GroundingSpec = Grounding | dict | str | Path | None
-
-
-def make_market(name: str = ENV_ID, *, institution: InstitutionSpec = "market",
-                items: int | None = None, view: str = "standard", reward: str = "adherence",
-                grounding: GroundingSpec = None, goods: str | Sequence[str] | None = None,
-                max_steps: int = 2000,
-                extra_institutions: Sequence[InstitutionSpec | tuple[InstitutionSpec,
-                                                                     GroundingSpec]] = (),
-                observe_at: bool = False, **world: Any) -> tuple[MarketEnv, MarketParams]:
-    """``Market-v0``: as :func:`normrl.envs.make`, with the Market institution by default.
-
-    ``extra_institutions``: institutions monitored on the same trajectory besides the main
-    one, each a name, path or :class:`Institution`, or an ``(institution, grounding)`` pair
-    (default grounding: the market's, restricted to its names), e.g. ``("courtesy",)``.
-    """
-    if name.removeprefix("normrl/") != ENV_ID:
-        raise ValueError(f"make_market builds {ENV_ID}, not '{name}'")
-    pairs = [e if isinstance(e, tuple) else (e, None) for e in extra_institutions]
-    extras = tuple(resolve_institution(i) for i, _ in pairs)
-    env = _market_env(resolve_institution(institution), items or 13, view, extras, observe_at)
-    base = resolve_grounding(grounding, env.default_grounding())
-    names = [] if goods is None else [goods] if isinstance(goods, str) else list(goods)
-    groundings = [base.replace(arts={"Goods": g}) for g in names] or [base]
-    extra_groundings = [None if g is None else resolve_grounding(g, base) for _, g in pairs]
-    return env, env.make_params(groundings, reward_family=reward, max_steps=max_steps,
-                                extra_groundings=extra_groundings, **world)
+        return nxt, {"active": active, "used": used, "at": at, "has": has, "near": near}

@@ -1,9 +1,8 @@
 """The market's state and parameters (JAX pytrees) and its fixed vocabulary.
 
 The market is the store with a second robot: the vocabulary extends the store's, and every
-per-agent field carries a leading agent axis A = 2 (Robby, then Kobby). Extra institutions
-(docs/multi_agent.md, "Two institutions at once") add their groundings, monitors and norm
-states as tuples, empty for the market alone.
+per-agent field carries a leading agent axis A = 2 (Robby, then Kobby). The norms are the
+wrapper's (:func:`normrl.wrap`): neither holds a monitor or a grounding draw.
 """
 
 from __future__ import annotations
@@ -15,8 +14,6 @@ from normrl.envs.store.types import BEHAVIORS as STORE_BEHAVIORS
 from normrl.envs.store.types import FIXED_OBJECTS as STORE_FIXED
 from normrl.envs.store.types import MOVEMENT
 from normrl.grounding import GroundingMasks
-from normrl.rewards import RewardCarry, RewardParams
-from normrl.semantics.monitor import MonitorState
 
 BUYER, SELLER = "robby", "kobby"
 AGENTS = (BUYER, SELLER)
@@ -53,15 +50,11 @@ __all__ = [
 class MarketParams:
     """Everything an episode may vary without recompiling."""
 
-    groundings: GroundingMasks  # G stacked candidates, leading axis G
-    grounding_logits: jax.Array  # float32[G]
-    reward: RewardParams
-    max_steps: jax.Array  # int32
+    masks: GroundingMasks  # the grounding the observation and the abstract actions read
+    max_steps: jax.Array  # int32: time limit (truncation)
     transfer_range: jax.Array  # int32: Chebyshev radius around the register where transfer works
-    accept_range: jax.Array  # int32: Chebyshev radius from the seller to a payer it can take from
     near_radius: jax.Array  # int32
-    # one fixed grounding per extra institution (``MarketEnv.extras``), in that order
-    extra_groundings: tuple[GroundingMasks, ...] = ()
+    accept_range: jax.Array  # int32: Chebyshev radius from the seller to a payer it can take from
 
 
 @chex.dataclass(frozen=True)
@@ -75,11 +68,3 @@ class MarketState:
     executed: jax.Array  # bool[A, B]: behaviors executed so far in this episode
     last: jax.Array  # int32[A]: behavior executed in the last step, -1 if none
     t: jax.Array  # int32
-    masks: GroundingMasks
-    monitor: MonitorState
-    carry: RewardCarry  # joint over every institution's norms (the main one's first)
-    ns: jax.Array  # int8[N]: the main institution's norm states
-    # per extra institution, in ``MarketEnv.extras`` order: its grounding, monitor and states
-    extra_masks: tuple[GroundingMasks, ...] = ()
-    extra_monitor: tuple[MonitorState, ...] = ()
-    extra_ns: tuple[jax.Array, ...] = ()
