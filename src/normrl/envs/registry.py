@@ -57,10 +57,11 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class EnvEntry:
-    """One registered id. ``world(institution, items, view, observe_at, extras)`` builds a
-    label-emitting world (:class:`normrl.envs.lattice.LatticeWorld`; ``extras`` are the
-    further institutions the wrapper will monitor, for a world's viewer to name); an entry
-    with ``make`` builds the environment and its params itself."""
+    """One registered id. ``world(institution, items, view, observe_at)`` builds a
+    label-emitting world (:class:`normrl.envs.lattice.LatticeWorld`), given ``extras=`` too
+    when ``make`` has extra institutions (the further institutions the wrapper monitors, for
+    the world's viewer to name); an entry with ``make`` builds the environment and its params
+    itself."""
 
     world: Callable[..., Any] | None
     institution: str = "store-basic"
@@ -69,7 +70,7 @@ class EnvEntry:
 
 
 def _store(num_items: int | None):
-    def world(institution, items, view, observe_at, extras):
+    def world(institution, items, view, observe_at, extras=()):  # its viewer shows the main
         # JAX loads when an environment is built: the CLI reads ENV_IDS without it
         from normrl.envs.store.env import StoreEnv
 
@@ -81,7 +82,7 @@ def _store(num_items: int | None):
     return world
 
 
-def _factory_yard(institution, items, view, observe_at, extras):
+def _factory_yard(institution, items, view, observe_at, extras=()):  # viewer: the main
     from normrl.envs.factory_yard.env import FactoryYardEnv  # JAX loads when one is built
 
     if items is not None:
@@ -89,7 +90,7 @@ def _factory_yard(institution, items, view, observe_at, extras):
     return FactoryYardEnv(institution, view=view, observe_at=observe_at)
 
 
-def _market(institution, items, view, observe_at, extras):
+def _market(institution, items, view, observe_at, extras=()):
     from normrl.envs.market.env import MarketEnv  # JAX loads when an environment is built
 
     return MarketEnv(institution, num_items=items or 13, view=view, observe_at=observe_at,
@@ -128,7 +129,7 @@ def _env(name: str, inst: Institution, items: int | None, view: str,
     entry = REGISTRY.get(name)
     if entry is None or entry.world is None:
         raise ValueError(f"unknown environment '{name}'; expected one of {', '.join(ENV_IDS)}")
-    world = entry.world(inst, items, view, observe_at, extras)
+    world = entry.world(inst, items, view, observe_at, **({"extras": extras} if extras else {}))
     return NormEnv(world, inst, world.domain, world.default_grounding(), world_frame,
                    extras=[(e, default_grounding(e, world.DEFAULT_GROUNDING)) for e in extras])
 
