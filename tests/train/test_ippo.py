@@ -105,3 +105,17 @@ def test_run_exp5_writes_per_agent_curves(tmp_path):
     assert set(summary["final_return"]) == {"robby", "kobby"}
     assert summary["buyer_alone_optimum"] >= 3  # pick, reach the register, pay
     assert (tmp_path / "exp5.png").exists()
+
+
+def test_exp5_settings_keep_the_papers_beside_the_tuned_one():
+    from normrl.experiments import cli
+    from normrl.experiments.exp5 import SETTINGS, setting_config
+    from normrl.train.config import with_preset
+
+    paper, shared = setting_config("exp5", "fast")
+    assert not shared and paper == with_preset(TrainConfig(
+        env="Market-v0", institution="market", view="abstract",
+        reward="restart_after_violation"))
+    tuned, shared = setting_config("exp5-tuned", "fast")
+    assert shared and tuned == paper  # the same hyper-parameters, one network for both robots
+    assert set(cli.EXP5_SETTINGS) == set(SETTINGS)  # reproduce names every setting

@@ -8,6 +8,8 @@ import dataclasses
 from normrl.experiments.runner import QUICK, Budget
 from normrl.experiments.table import EXPERIMENTS, SETTINGS
 
+EXP5_SETTINGS = ("exp5", "exp5-tuned")  # normrl.experiments.exp5.SETTINGS (which loads JAX)
+
 
 def add_reproduce_parser(subparsers) -> None:
     names = ", ".join(e.name for e in EXPERIMENTS)
@@ -19,7 +21,8 @@ def add_reproduce_parser(subparsers) -> None:
                     "continue an interrupted reproduce: finished settings are skipped, "
                     "interrupted ones resume from their checkpoint.")
     parser.add_argument("experiments", nargs="*", default=["all"], metavar="EXPERIMENT",
-                        help=f"all (default), {names}, exp5 (two agents; only when named), "
+                        help=f"all (default), {names}, exp5 or exp5-tuned (two agents; only "
+                             "when named), "
                              "or single settings: "
                              f"{', '.join(s.name for s in SETTINGS)}")
     parser.add_argument("--seeds", type=int, default=None,
@@ -65,24 +68,21 @@ def run_reproduce(args: argparse.Namespace) -> int:
     from normrl.experiments.runner import reproduce
 
     names, budget = list(args.experiments), budget_from_args(args)
-    if "exp5" in names:  # two agents: trained by independent PPO, reported beside the table
-        from normrl.train.config import TrainConfig, with_preset
-        from normrl.experiments.exp5 import run_exp5
+    market = [n for n in EXP5_SETTINGS if n in names]
+    for name in market:  # two agents: trained by independent PPO, reported beside the table
+        from normrl.experiments.exp5 import run_exp5, setting_config
 
-        names.remove("exp5")
-        # shaping B (restart_after_violation), the family that learned Experiment 4 best: with
-        # transitions the 13-item market stayed at 0.19 joint adherence after 10 x 2M steps
-        config = with_preset(TrainConfig(env="Market-v0", institution="market", view="abstract",
-                                         reward="restart_after_violation",
-                                         preset=budget.preset))
-        run_exp5(f"{args.out}/exp5", seeds=budget.seeds, steps=budget.steps or 4_000_000,
-                 config=config)
-        print(f"reproduce: exp5 written to {args.out}/exp5/ (curves.json, summary.json, exp5.png)")
-        if not names:  # the report reads exp5 back from OUT/exp5 (its row and figure)
-            from normrl.experiments.report import write_report
+        names.remove(name)
+        config, shared = setting_config(name, budget.preset)
+        run_exp5(f"{args.out}/{name}", seeds=budget.seeds, steps=budget.steps or 4_000_000,
+                 config=config, shared=shared)
+        print(f"reproduce: {name} written to {args.out}/{name}/ (curves.json, summary.json, "
+              "exp5.png)")
+    if market and not names:  # the report reads exp5 back from OUT/exp5 (its row and figure)
+        from normrl.experiments.report import write_report
 
-            print(f"reproduce: see {write_report(args.out)}")
-            return 0
+        print(f"reproduce: see {write_report(args.out)}")
+        return 0
     done = reproduce(names, args.out, budget, progress=args.progress)
     ran = sorted({d.setting for d in done if d.action in ("train", "resume", "evaluate")})
     print(f"reproduce: {len(ran)} setting(s) run or resumed, the rest kept; "

@@ -20,10 +20,32 @@ from normrl.train.config import TrainConfig, with_preset
 from normrl.train.ippo import train_seeds
 
 
+# Experiment 5's settings of ``normrl reproduce``: TrainConfig fields over the preset's, and
+# whether both robots share one network. ``exp5`` is the paper's; ``exp5-tuned`` goes beyond it
+# (docs/experiments.md gives both results).
+SETTINGS: dict[str, dict[str, Any]] = {
+    "exp5": {"config": {}, "shared": False},
+    "exp5-tuned": {"config": {}, "shared": True},
+}
+
+
+def setting_config(name: str, preset: str) -> tuple[TrainConfig, bool]:
+    """The config (shaping B, abstract view, ``preset`` then the setting's fields) and the
+    sharing of Experiment 5's setting ``name``."""
+    setting = SETTINGS[name]
+    # shaping B (restart_after_violation), the family that learned Experiment 4 best: with
+    # transitions the 13-item market stayed at 0.19 joint adherence after 10 x 2M steps
+    config = with_preset(TrainConfig(env="Market-v0", institution="market", view="abstract",
+                                     reward="restart_after_violation", preset=preset))
+    return dataclasses.replace(config, **setting["config"]), setting["shared"]
+
+
 def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items: int = 13,
              reward: str = "restart_after_violation", max_steps: int = 2000, plan: int = 8,
-             config: TrainConfig | None = None) -> dict[str, Any]:
-    """Experiment 5: buyer and seller trained in parallel (abstract view, shaping).
+             config: TrainConfig | None = None, shared: bool = False) -> dict[str, Any]:
+    """Experiment 5: buyer and seller trained in parallel (abstract view, shaping); with
+    ``shared`` one network for both robots, told apart by a one-hot of the robot
+    (:class:`~normrl.train.ippo.IPPO`). The config's ``observe_at`` reaches the market.
 
     Writes ``out/curves.json`` (per chunk: env steps; per seed and agent: episode return;
     per seed: joint adherence rate and episode length), ``out/summary.json`` and, with
@@ -40,8 +62,9 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
     config = dataclasses.replace(base, total_steps=steps, seeds=seeds, max_steps=max_steps,
                                  env="Market-v0").resolved().validate()
     env, params = make_market(institution=config.institution, items=items, view=config.view,
-                              reward=config.reward, max_steps=max_steps)
-    _, metrics = train_seeds(config, env, params, seeds)
+                              reward=config.reward, max_steps=max_steps,
+                              observe_at=config.observe_at)
+    _, metrics = train_seeds(config, env, params, seeds, shared=shared)
     chunks = metrics["episode_return"].shape[0]
     per_chunk = max(1, config.num_updates // 10)
     env_steps = [(i + 1) * per_chunk * config.batch_size for i in range(chunks)]
@@ -51,6 +74,8 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
               "episode_length": metrics["episode_length"].tolist()}
     write_json_atomic(out / "curves.json", curves)
     final = {"final_adherence_rate": float(metrics["adherence_rate"][-1].mean()),
+             "final_adherence_per_trial": metrics["adherence_rate"][-1].tolist(),
+             "shared": shared,
              "final_episode_length": float(metrics["episode_length"][-1].mean()),
              "final_return": dict(zip(env.agents, metrics["episode_return"][-1].mean(0).tolist())),
              "config": config.to_json(), "items": items}
