@@ -179,9 +179,10 @@ def test_all_includes_exp5(monkeypatch, tmp_path):
 
     calls = []
     monkeypatch.setattr(normrl.experiments.exp5, "run_exp5",
-                        lambda out, **kw: calls.append(("exp5", out)))
+                        lambda out, **kw: calls.append(("market", out)))
     monkeypatch.setattr(normrl.experiments.runner, "reproduce",
                         lambda names, out, budget, progress=None: calls.append(("table", names))
                         or [])
     run_reproduce(_parse("all", "--quick", "--out", str(tmp_path)))
-    assert calls == [("exp5", f"{tmp_path}/exp5"), ("table", ["all"])]
+    assert calls == [("market", f"{tmp_path}/exp5"), ("market", f"{tmp_path}/exp5-tuned"),
+                     ("table", ["all"])]

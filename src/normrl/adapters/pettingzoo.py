@@ -25,7 +25,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from normrl.envs.market.env import ENV_ID, make_market
+from normrl.envs.market.make import ENV_ID, make_market
 from normrl.semantics.reference import FULFILLED, VIOLATED
 
 

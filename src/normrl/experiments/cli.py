@@ -9,7 +9,8 @@ from normrl.errors import NormrlError
 from normrl.experiments.report import write_report
 from normrl.experiments.runner import QUICK, Budget, reproduce
 from normrl.experiments.table import EXPERIMENTS, SETTINGS
-from normrl.train.config import TrainConfig, with_preset
+
+EXP5_SETTINGS = ("exp5", "exp5-tuned")  # normrl.experiments.exp5.SETTINGS (which loads JAX)
 
 
 def add_reproduce_parser(subparsers) -> None:
@@ -24,8 +25,9 @@ def add_reproduce_parser(subparsers) -> None:
                     "continue an interrupted reproduce: finished settings are skipped, "
                     "interrupted ones resume from their checkpoint.")
     parser.add_argument("experiments", nargs="*", default=["all"], metavar="EXPERIMENT",
-                        help=f"all (default: every experiment, exp5 included), {names}, "
-                             "exp5 (two agents), or single settings: "
+                        help=f"all (default: every experiment, exp5 and exp5-tuned "
+                             f"included), {names}, exp5 or exp5-tuned (two agents), or single "
+                             "settings: "
                              f"{', '.join(s.name for s in SETTINGS)}")
     parser.add_argument("--seeds", type=int, default=None,
                         help=f"trials per setting (default: {Budget.seeds}; --quick: "
@@ -68,22 +70,20 @@ def budget_from_args(args: argparse.Namespace) -> Budget:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     names, budget = list(args.experiments), budget_from_args(args)
-    if "exp5" in names or "all" in names:  # two agents: independent PPO, beside the table
+    market = [n for n in EXP5_SETTINGS if n in names or "all" in names]
+    for name in market:  # two agents: trained by independent PPO, reported beside the table
         # lazy: the normrl command starts without JAX
-        from normrl.experiments.exp5 import run_exp5
+        from normrl.experiments.exp5 import run_exp5, setting_config
 
-        names = [n for n in names if n != "exp5"]
-        # shaping B (restart_after_violation), the family that learned Experiment 4 best: with
-        # transitions the 13-item market stayed at 0.19 joint adherence after 10 x 2M steps
-        config = with_preset(TrainConfig(env="Market-v0", institution="market", view="abstract",
-                                         reward="restart_after_violation",
-                                         preset=budget.preset))
-        run_exp5(f"{args.out}/exp5", seeds=budget.seeds, steps=budget.steps or 4_000_000,
-                 config=config)
-        print(f"reproduce: exp5 written to {args.out}/exp5/ (curves.json, summary.json, exp5.png)")
-        if not names:  # the report reads exp5 back from OUT/exp5 (its row and figure)
-            print(f"reproduce: see {write_report(args.out)}")
-            return 0
+        names = [n for n in names if n != name]
+        config, shared = setting_config(name, budget.preset)
+        run_exp5(f"{args.out}/{name}", seeds=budget.seeds, steps=budget.steps or 4_000_000,
+                 config=config, shared=shared)
+        print(f"reproduce: {name} written to {args.out}/{name}/ (curves.json, summary.json, "
+              "exp5.png)")
+    if market and not names:  # the report reads exp5 back from OUT/exp5 (its row and figure)
+        print(f"reproduce: see {write_report(args.out)}")
+        return 0
     done = reproduce(names, args.out, budget, progress=args.progress)
     ran = sorted({d.setting for d in done if d.action in ("train", "resume", "evaluate")})
     print(f"reproduce: {len(ran)} setting(s) run or resumed, the rest kept; "
