@@ -10,7 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import normrl
-from normrl.envs.market import make_market, market_domain
+from normrl.envs.market import market_domain
+from normrl.envs.market.make import make_market
 from normrl.envs.market.types import ACCEPT, KOBBY, ROBBY, TRANSFER
 
 KEY = jax.random.key(0)

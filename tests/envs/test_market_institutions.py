@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import normrl
-from normrl.envs.market import make_market
+from normrl.envs.market.make import make_market
 from normrl.envs.market.types import BUMP, KOBBY, ROBBY
 from normrl.semantics.reference import GroundedTriple, evaluate_prefixes
 

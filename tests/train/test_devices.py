@@ -154,7 +154,7 @@ def test_ippo_splits_its_seeds_too():
         from normrl.train.devices import request_host_devices
         request_host_devices()
         import numpy as np
-        from normrl.envs.market import make_market
+        from normrl.envs.market.make import make_market
         from normrl.train.config import TrainConfig, with_preset
         from normrl.train.ippo import train_seeds
         given = dict(env="Market-v0", institution="market", view="abstract",

@@ -19,7 +19,7 @@ THRESHOLD = 0.3
 
 @pytest.mark.slow  # 500k steps of two networks: about a minute on 2 cores
 def test_ippo_learns_the_market_within_a_small_budget():
-    from normrl.envs.market import make_market
+    from normrl.envs.market.make import make_market
     from normrl.train.config import TrainConfig, with_preset
     from normrl.train.ippo import train_seeds
 

@@ -5,7 +5,7 @@
     observations, rewards, terminations, truncations, infos = env.step(
         {agent: env.action_space(agent).sample() for agent in env.agents})
 
-Keyword arguments are those of :func:`normrl.envs.market.make_market` (``institution``,
+Keyword arguments are those of :func:`normrl.envs.market.make.make_market` (``institution``,
 ``items``, ``view``, ``reward``, ``grounding``, ``goods``, ``max_steps``, ranges). Agents are
 the domain's (``robby``, ``kobby``); both act at every step and the episode ends for both
 together (the trajectory, and so the adherence, is joint). Each agent's ``info`` holds the

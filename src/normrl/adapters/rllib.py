@@ -88,7 +88,7 @@ def market_ppo_config(*, seed: int = 0, env_config: Mapping[str, Any] | None = N
                       lr: float = 3e-4) -> PPOConfig:
     """A PPOConfig with one RLModule per market agent, a small MLP and the adherence callback.
 
-    ``env_config`` is passed to :func:`normrl.envs.market.make_market` (``items``, ``view``,
+    ``env_config`` is passed to :func:`normrl.envs.market.make.make_market` (``items``, ``view``,
     ``reward``, ``max_steps``...). ``num_env_runners=0`` samples in the driver process (one
     CPU); on a cluster raise it, each runner being a Ray actor with one CPU.
     """

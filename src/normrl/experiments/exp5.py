@@ -12,7 +12,7 @@ import jax
 import numpy as np
 
 from normrl._io import write_json_atomic
-from normrl.envs.market import make_market
+from normrl.envs.market.make import make_market
 from normrl.envs.market.planner import buyer_alone_plan
 from normrl.experiments.curves import exp5_curves, plot_exp5
 from normrl.experiments.report import EXP5_TITLE

@@ -32,8 +32,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.envs.store import viewer
 from normrl.envs.store.env import StoreEnv
 from normrl.envs.store.types import BACKWARD, FORWARD, LEFT, RIGHT, TRANSFER
+from normrl.envs.varied_store.planner import shortest_plan
 from normrl.envs.varied_store.types import VariedParams, VariedState
 from normrl.institution.model import Institution
 
@@ -110,10 +112,7 @@ class VariedStoreEnv(StoreEnv):
         return nxt, self.one_agent_frame(active, frame["used"][0], at, has, near)
 
     def shortest_plan(self, env, params, state):
-        from normrl.envs.varied_store.planner import shortest_plan
         return shortest_plan(env, params, state)
 
     def render(self, state, extra: tuple[str, ...] = ()) -> np.ndarray:
-        from normrl.envs.store import viewer
-
         return viewer.render(self, state, extra)
