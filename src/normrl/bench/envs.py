@@ -38,15 +38,16 @@ SETUPS = (("store", "Store-v0", {}), ("store3", "Store3-v0", {}),
 WRAPPED_WORLDS = SETUPS[:3]
 
 
-def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
-               reset_ratio: int = 1, agents: int = 1,
-               clock: Callable[[], float] = time.perf_counter) -> dict[str, Any]:
-    """Steps/s of any functional environment at ``num_envs``, random actions, auto-reset
-    (``clock``: wall time, or ``time.process_time`` for the CPU time of the process)."""
+def _program(env, num_envs: int, steps: int, reset_ratio: int, agents: int):
+    """The jitted random-action run of ``env``, built once per environment object and shape,
+    so that the rounds of a measurement reuse one compilation."""
+    key = (id(env), num_envs, steps, reset_ratio, agents)
+    if key in _PROGRAMS:
+        return _PROGRAMS[key][1]
     action_shape = (num_envs, agents) if agents > 1 else (num_envs,)
 
     @jax.jit
-    def run(key):
+    def run(key, params):
         _, state = jax.vmap(env.reset, (0, None))(jax.random.split(key, num_envs), params)
 
         def body(carry, _):
@@ -60,13 +61,26 @@ def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int
         _, rewards = jax.lax.scan(body, (state, key), None, length=steps)
         return rewards.sum()
 
+    _PROGRAMS[key] = (env, run)  # the env is kept alive, so its id stays its own
+    return run
+
+
+_PROGRAMS: dict[tuple, tuple[Any, Any]] = {}
+
+
+def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
+               reset_ratio: int = 1, agents: int = 1,
+               clock: Callable[[], float] = time.perf_counter) -> dict[str, Any]:
+    """Steps/s of any functional environment at ``num_envs``, random actions, auto-reset
+    (``clock``: wall time, or ``time.process_time`` for the CPU time of the process)."""
+    run = _program(env, num_envs, steps, reset_ratio, agents)
     start = time.perf_counter()
-    run(jax.random.key(0)).block_until_ready()
+    run(jax.random.key(0), params).block_until_ready()
     compile_s = time.perf_counter() - start
     times = []
     for i in range(repeats):
         start = clock()
-        run(jax.random.key(i + 1)).block_until_ready()
+        run(jax.random.key(i + 1), params).block_until_ready()
         times.append(clock() - start)
     return {"num_envs": num_envs, "steps": steps, "agents": agents, "compile_s": compile_s,
             "times_s": times, "steps_per_s": num_envs * steps / min(times)}

@@ -161,7 +161,10 @@ def episode_keys(seed: int, episodes: int):
 def initial_states(env, env_params, episodes: int, seed: int = 0):
     """The states the evaluation episodes of this seed start from."""
     keys, _ = episode_keys(seed, episodes)
-    return jax.vmap(env.reset, in_axes=(0, None))(keys, env_params)[1]
+    # one compiled program per environment object (run op by op, a vmapped reset compiles
+    # each of its small ops)
+    reset = getattr(env, "jit_batch_reset", None) or jax.jit(jax.vmap(env.reset, (0, None)))
+    return reset(keys, env_params)[1]
 
 
 def run_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps: int = 2000):
