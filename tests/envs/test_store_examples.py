@@ -15,11 +15,16 @@ from normrl.train.run import make_env
 ANALYSIS = "scripts/analysis"
 
 
+def first_states(env, params, episodes, seed=0):
+    """``initial_states`` as one compiled program (op by op it compiles some 200 small ones)."""
+    return jax.jit(lambda params: initial_states(env, params, episodes, seed))(params)
+
+
 def test_the_searchers_view_is_the_observations_and_it_finds_the_goods():
     example = _load_example("map_aware_search", ANALYSIS)
     env, params = make_env(TrainConfig(env="Store-v0", institution="store", view="abstract"))
     graph = example.PoseGraph(env)
-    states = initial_states(env, params, 64)
+    states = first_states(env, params, 64)
     goods_art = env.institution.arts.index("Goods")
     goods = int(np.argmax(np.asarray(states.masks.target[0, goods_art])))
     shelf_of = {tuple(c): i for i, c in enumerate(graph.shelves.tolist())}
@@ -28,7 +33,7 @@ def test_the_searchers_view_is_the_observations_and_it_finds_the_goods():
     poses = rng.integers(0, len(graph.cells) * 8, size=64)
     pos = jnp.asarray(graph.cells[poses // 8], jnp.int32)
     moved = states.replace(pos=pos, heading=jnp.asarray(poses % 8, jnp.int32))
-    obs = np.asarray(jax.vmap(env.observe, in_axes=(0, None))(moved, params))
+    obs = np.asarray(jax.jit(jax.vmap(env.observe, in_axes=(0, None)))(moved, params))
     rays = obs[:, :env.NUM_RAYS * tags].reshape(64, env.NUM_RAYS, tags)
     sees_goods = rays[:, :, goods_art].max(axis=1) > 0
     shelf = [shelf_of[tuple(c)] for c in np.asarray(states.item_cell)[:, goods].tolist()]
@@ -46,7 +51,7 @@ def test_paying_distance_of_the_planner_is_one_transfer_from_next_to_the_registe
     example = _load_example("paying_distance", ANALYSIS)
     env, params = make_env(TrainConfig(env="Store3-v0", institution="store", view="abstract"))
     episodes = 4
-    states = initial_states(env, params, episodes, seed=0)
+    states = first_states(env, params, episodes, seed=0)
     plans = [env.plan(params, jax.tree.map(lambda x, i=i: x[i], states)).actions
              for i in range(episodes)]
     table = np.zeros((episodes, max(map(len, plans))), dtype=np.int32)
@@ -108,7 +113,7 @@ def test_the_bound_is_below_the_greedy_searcher_and_its_costs_are_the_planners()
     env, params = make_env(TrainConfig(env="Store-v0", institution="store", view="abstract"))
     graph = search.PoseGraph(env)
     costs = bound.informed_costs(env, graph, bound.pose_distances(graph.moves))
-    states = initial_states(env, params, 8, seed=5)
+    states = first_states(env, params, 8, seed=5)
     goods_art = env.institution.arts.index("Goods")
     goods = int(np.argmax(np.asarray(states.masks.target[0, goods_art])))
     shelf_of = {tuple(c): i for i, c in enumerate(graph.shelves.tolist())}
