@@ -327,19 +327,25 @@ def wrappers_section(quick: bool = False, log: Callable[[str], None] = print) ->
             f"wrapped (NumPy) {row['numpy_sub_env_steps_per_s']:,.0f} sub-env steps/s: "
             f"{row['numpy_overhead_us_per_sub_env']:.2f} µs, JAX "
             f"{row['jax_overhead_us_per_sub_env']:.2f} µs per sub-env step")
-    at64 = next(r for r in crossover if r["num_envs"] == 64)
+    # the headline figure: longer loops, raw and NumPy only, since on a shared machine the
+    # raw loop's spread is a few µs per sub-env step at the crossover table's length
+    at64 = vector_overhead(64, 100 if quick else 400, 3 if quick else 7)
+    log(f"NormVectorWrapper, 64 Taxis, {at64['steps']} steps x {at64['rounds']} rounds: raw "
+        f"{at64['raw_sub_env_steps_per_s']:,.0f}, wrapped {at64['numpy_sub_env_steps_per_s']:,.0f}"
+        f" sub-env steps/s: {at64['numpy_overhead_us_per_sub_env']:.2f} µs per sub-env step")
     figures["vector64_raw_steps_per_s"] = at64["raw_sub_env_steps_per_s"]
     figures["vector64_wrapped_steps_per_s"] = at64["numpy_sub_env_steps_per_s"]
     figures["vector64_overhead_us"] = at64["numpy_overhead_us_per_sub_env"]
-    figures["vector64_jax_overhead_us"] = at64["jax_overhead_us_per_sub_env"]
-    details["vector"] = crossover
+    figures["vector64_jax_overhead_us"] = next(
+        r for r in crossover if r["num_envs"] == 64)["jax_overhead_us_per_sub_env"]
+    details["vector"], details["vector64"] = crossover, at64
     try:
         import stable_baselines3  # noqa: F401
         import torch  # noqa: F401
     except ImportError:
         figures["sb3_skipped"] = 'Stable-Baselines3 is not installed (pip install "normrl[sb3]")'
     else:
-        row = sb3_wrapped(4096 if quick else 20_000, rounds=1 if quick else 3)
+        row = sb3_wrapped(4096 if quick else 20_000, rounds=1 if quick else 5)
         details["sb3"] = row
         figures["sb3_raw_steps_per_s"] = row["raw_env_steps_per_s"]
         figures["sb3_wrapped_steps_per_s"] = row["stop_after_violation"]["wrapped_env_steps_per_s"]
