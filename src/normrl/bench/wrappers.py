@@ -6,7 +6,7 @@ Each overhead is (wrapped − raw) CPU time per step, both loops timed in altern
 process with the same pre-drawn actions and seeds, the median over rounds of each round's
 difference. The NumPy backend's memo of transitions is shared by the wrappers of one setting
 in a process (as a user's copies of an env share it), so rounds after the first find most
-transitions computed; the first round's figures are in the details. The wrapped environment ends episodes at a
+transitions computed (the SB3 rows keep every round's figure in the details). The wrapped environment ends episodes at a
 violation, so the raw loop replays its resets: both do the same environment work, and the
 difference is what the wrapper adds (labeling function included). The institution is the
 5-norm Store (``institutions/store.yaml``) with ``restart_after_violation``, grounded into
