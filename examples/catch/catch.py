@@ -11,9 +11,9 @@ the ball when the ball lands. gymnax is untouched: normrl sees it through the se
 next to this one and :func:`labels`, a JAX function of gymnax's own state. Needs
 ``pip install -e ".[jax-envs]"``.
 
-Result: greedy adherence after 300,000 steps, 2 seeds (``python examples/catch/catch.py``,
-2026-12-18, 2-core AMD EPYC, shared): see ``docs/experiments.md``; the last updates'
-training adherence is printed too.
+Result (``python examples/catch/catch.py``: 150,000 steps, 2 seeds; 2026-12-18, 2-core AMD
+EPYC, no GPU, shared): greedy adherence 1.000 and 1.000 over 1000 fresh episodes per seed
+(docs/experiments.md).
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def greedy_adherence(env, params, runners, episodes: int = 1000) -> list[float]:
     from normrl.train.evaluate import evaluate
 
     seeds = jax.tree_util.tree_leaves(runners.params)[0].shape[0]
-    return [evaluate(env, params, jax.tree.map(lambda x: x[seed], runners.params),
+    return [evaluate(env, params, jax.tree.map(lambda x, s=seed: x[s], runners.params),
                      episodes, seed=1000 + seed, max_steps=4 * ROWS).adherence_rate
             for seed in range(seeds)]
 

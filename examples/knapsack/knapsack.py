@@ -11,6 +11,10 @@ ones stay out of the bag, and the bag holds a priority item when it is closed; t
 (``knapsack.grounding.yaml``) says which items those are. Jumanji is untouched: normrl sees
 it through the setting files next to this one and :func:`labels`, a JAX function of
 Jumanji's own state and timestep. Needs ``pip install -e ".[jax-envs]"``.
+
+Result (``python examples/knapsack/knapsack.py``: 200,000 steps, 2 seeds; 2026-12-18, 2-core
+AMD EPYC, no GPU, shared): greedy adherence 0.997 and 1.000 over 1000 fresh episodes per
+seed (docs/experiments.md).
 """
 
 from __future__ import annotations
@@ -62,7 +66,7 @@ def greedy_adherence(env, params, runners, episodes: int = 1000) -> list[float]:
     from normrl.train.evaluate import evaluate
 
     seeds = jax.tree_util.tree_leaves(runners.params)[0].shape[0]
-    return [evaluate(env, params, jax.tree.map(lambda x: x[seed], runners.params),
+    return [evaluate(env, params, jax.tree.map(lambda x, s=seed: x[s], runners.params),
                      episodes, seed=1000 + seed, max_steps=2 * ITEMS).adherence_rate
             for seed in range(seeds)]
 

@@ -63,10 +63,10 @@ def test_gymnax_time_limit_is_truncation_and_observations_are_flat():
     genv, gparams = gymnax.make("CartPole-v1")
     inner = from_gymnax(genv, gparams.replace(max_steps_in_episode=3))
     assert inner.observation_size == 4 and inner.num_actions == 2
-    obs, state = inner.reset(jax.random.key(0), inner.default_params)
+    _, state = inner.reset(jax.random.key(0), inner.default_params)
     ends = []
     for _ in range(3):
-        obs, state, reward, terminated, truncated, _ = inner.step(
+        _, state, _, terminated, truncated, _ = inner.step(
             jax.random.key(1), state, 1, inner.default_params)
         ends.append((bool(terminated), bool(truncated)))
     assert ends == [(False, False), (False, False), (False, True)]

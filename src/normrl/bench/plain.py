@@ -114,10 +114,11 @@ def third_party():
         import gymnax
     except ImportError:
         return "CartPole (plain JAX, gymnax protocol)", CartPole()
+    from importlib.metadata import version
+
     from normrl.functional.gymnax import from_gymnax
 
-    return f"gymnax CartPole-v1 (gymnax {gymnax.__version__})", from_gymnax(
-        *gymnax.make("CartPole-v1"))
+    return f"gymnax {version('gymnax')} CartPole-v1", from_gymnax(*gymnax.make("CartPole-v1"))
 
 
 def wrapped(reward: str = "adherence"):
