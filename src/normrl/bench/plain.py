@@ -10,6 +10,7 @@ on the right half before it pushes right in the centre (``before``).
 
 from __future__ import annotations
 
+from importlib.metadata import version
 from typing import NamedTuple
 
 import jax
@@ -120,8 +121,7 @@ def third_party():
         import gymnax  # lazy: keeps the jax-envs extra optional
     except ImportError:
         return "CartPole (plain JAX, gymnax protocol)", CartPole()
-    return f"gymnax CartPole-v1 (gymnax {gymnax.__version__})", from_gymnax(
-        *gymnax.make("CartPole-v1"))
+    return f"gymnax {version('gymnax')} CartPole-v1", from_gymnax(*gymnax.make("CartPole-v1"))
 
 
 def wrapped(reward: str = "adherence"):
