@@ -122,3 +122,42 @@ def test_report_is_for_a_reader_of_the_paper(tmp_path):
     assert [line.split(":**")[0] for line in verdict] == ["- **Setting", "- **Paper", "- **Ours"]
     assert "`exp4-B-abstract` not run" in verdict[2]
     assert "target" not in report.lower()
+
+
+@pytest.mark.slow
+def test_a_store_policy_is_evaluated_in_the_yard_and_listed_per_trial(first_run, tmp_path):
+    """transfer-yard's evaluation: the store policy (here exp2-abstract's, of the same layout
+    as transfer-source's) plays the yard with the yard's own grounding, and the report lists
+    every trial with the aim. Training the varied store itself is tested in tests/envs."""
+    from normrl.experiments.runner import Reproduce
+    from normrl.experiments.table import BY_NAME
+
+    out = tmp_path / "transfer"
+    shutil.copytree(first_run[0], out)
+    runner = Reproduce(out, Budget(**{**TINY.__dict__, "plan": 0}), progress=False)
+    assert runner._evaluate(BY_NAME["transfer-yard"], "exp2-abstract") == "evaluate"
+    evaluation = json.loads((out / "transfer-yard" / "evaluation.json").read_text())
+    assert evaluation["evaluation"]["env"] == "FactoryYard-v0"
+    assert evaluation["evaluation"]["goods"] == []  # the yard's default grounding (box1)
+    trials = evaluation["evaluation"]["trials"]
+    assert len(trials) == 2 and {"adherence_rate", "length_ratio"} <= set(trials[0])
+    report = write_report(out).read_text()
+    assert "| transfer-yard | 1 |" in report and "| transfer-yard-5 | - | not run |" in report
+    met = sum(t["adherence_rate"] >= 0.8 for t in trials)
+    assert f"≥ 0.80 in {met}/2 trials" in report
+
+
+def test_a_figure_with_too_few_points_says_so(tmp_path, monkeypatch):
+    import normrl.plots
+
+    drawn = {}
+    monkeypatch.setattr(normrl.plots, "plot_runs",
+                        lambda runs, path, title="", note="": drawn.setdefault(title, note))
+    (tmp_path / "exp1").mkdir()
+    (tmp_path / "exp1" / "summary.json").write_text(json.dumps(
+        {"config": {"num_envs": 2, "max_steps": 10, "seeds": 1}}))
+    (tmp_path / "exp1" / "metrics.csv").write_text(
+        "seed,env_steps,episode_return,adherence_rate,episodes\n0,10,0.0,0.0,0\n")
+    write_report(tmp_path)
+    assert list(drawn) == ["Experiment 1: proof of concept"]  # the only experiment run
+    assert drawn["Experiment 1: proof of concept"].startswith("too few points")
