@@ -219,9 +219,9 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                ("transfer-source", "transfer-source-5", "transfer-yard", "transfer-yard-5",
                 "transfer-yard-b2"), ("transfer-source", "transfer-source-5",
                                       "transfer-yard-b2"),
-               "Policies trained only in stores whose dynamics vary per episode "
-               "(StoreVaried-v0: slow moves, payment that hands the item over, absent and "
-               "riding items), Goods drawn from 9 items, evaluated zero-shot in "
+               "Policies trained only in stores where half the episodes' payments hand the "
+               "item over (StoreVaried-v0), with near at radius 1 and Goods drawn from 9 "
+               "items, evaluated zero-shot in "
                "FactoryYard-v0 (Goods = box1) with 3 and 5 norms, and fine-tuned there for "
                "200k steps (3 norms).",
                "not in the paper; the aim: at least 80% adherence zero-shot in every trial, "
