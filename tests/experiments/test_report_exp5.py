@@ -15,9 +15,9 @@ ROW = "| exp5 | buyer and seller, two policies |"
 FIGURE = "![Experiment 5: multiple agents](figures/exp5.png)"
 
 
-def fake_exp5(out: Path, final_adherence=(0.95, 0.4)) -> None:
-    """``OUT/exp5`` as run_exp5 writes it: 3 chunks, 2 seeds, 2 agents."""
-    (out / "exp5").mkdir(parents=True)
+def fake_exp5(out: Path, final_adherence=(0.95, 0.4), name: str = "exp5") -> None:
+    """``OUT/<name>`` as run_exp5 writes it: 3 chunks, 2 seeds, 2 agents."""
+    (out / name).mkdir(parents=True)
     first, second = final_adherence
     curves = {"env_steps": [1000, 2000, 3000], "agents": ["robby", "kobby"],
               "episode_return": [[[0.1, 0.0], [0.1, 0.0]], [[1.0, 0.5], [0.5, 0.2]],
@@ -28,8 +28,8 @@ def fake_exp5(out: Path, final_adherence=(0.95, 0.4)) -> None:
     summary = {"final_adherence_rate": (first + second) / 2, "final_episode_length": 30.0,
                "final_return": {"robby": 1.3, "kobby": 0.95}, "buyer_alone_optimum": 10.0,
                "config": {"num_envs": 3, "max_steps": 500, "seeds": 2}}
-    (out / "exp5" / "curves.json").write_text(json.dumps(curves))
-    (out / "exp5" / "summary.json").write_text(json.dumps(summary))
+    (out / name / "curves.json").write_text(json.dumps(curves))
+    (out / name / "summary.json").write_text(json.dumps(summary))
 
 
 def test_exp5_row_and_figure(tmp_path):
@@ -44,6 +44,17 @@ def test_exp5_row_and_figure(tmp_path):
     assert "3.00 (2.00-4.00) x (lower bound: buyer alone, 10.0 steps)" in row
     assert FIGURE in report and "robby 1.30, kobby 0.95" in report
     assert (tmp_path / "figures" / "exp5.png").stat().st_size > 1000
+
+
+def test_exp5_tuned_has_its_own_row_and_verdict(tmp_path):
+    fake_exp5(tmp_path)
+    assert "exp5-tuned" not in write_report(tmp_path).read_text()  # not run: no row
+    fake_exp5(tmp_path, final_adherence=(0.95, 0.92), name="exp5-tuned")
+    report = write_report(tmp_path).read_text()
+    row = next(line for line in report.splitlines() if line.startswith("| exp5-tuned |"))
+    assert "one shared policy" in row and "Success (2/2)" in row
+    assert next(line for line in report.splitlines() if line.startswith(ROW))  # exp5's own
+    assert "`exp5-tuned`, one network shared by both robots" in report
 
 
 def test_exp5_failed_and_not_run(tmp_path):

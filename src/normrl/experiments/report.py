@@ -53,6 +53,7 @@ CRITERION = (
     "episode (for Exp 5 by the buyer's alone, a lower bound).")
 EXP5_TITLE = "Experiment 5: multiple agents"
 EXP5_LABEL = "buyer and seller, two policies"
+EXP5_TUNED_LABEL = "buyer and seller, one shared policy (robot one-hot)"
 EXP5_PAPER = ("both agents learn their normative policies and converge to near-optimal ones; "
               "the buyer, with more norms, collects more reward")
 
@@ -131,8 +132,8 @@ class Exp5Result(_Verdict):
 
 
 
-def load_exp5(out: Path) -> Exp5Result:
-    return Exp5Result(_read(out / "exp5" / "summary.json"), exp5_curves(out / "exp5"))
+def load_exp5(out: Path, name: str = "exp5") -> Exp5Result:
+    return Exp5Result(_read(out / name / "summary.json"), exp5_curves(out / name))
 
 
 def _read(path: Path) -> dict[str, Any] | None:
@@ -265,7 +266,7 @@ def _safe_table(out: Path, results: dict[str, Result]) -> list[str]:
     return lines
 
 
-def _exp5_row(exp5: Exp5Result) -> str:
+def _exp5_row(exp5: Exp5Result, name: str = "exp5", label: str = EXP5_LABEL) -> str:
     """The settings table's row for Exp 5 (no evaluation: training adherence decides)."""
     trials = exp5.trials
     reached = [t["steps_to_90"] for t in trials]
@@ -273,7 +274,7 @@ def _exp5_row(exp5: Exp5Result) -> str:
     steps = ("-" if not trials else f"never (0/{len(trials)})" if not hit else
              f"{_millions(statistics.median(hit))} median ({len(hit)}/{len(trials)})")
     agrees = "-" if exp5.success is None else "yes" if exp5.success else "**no**"
-    return (f"| exp5 | {EXP5_LABEL} | {EXP5_PAPER} | Success | {exp5.verdict()} | {agrees} | "
+    return (f"| {name} | {label} | {EXP5_PAPER} | Success | {exp5.verdict()} | {agrees} | "
             f"{steps} | {_spread([t['final_adherence'] for t in trials])} | - (training only) "
             f"| {_exp5_length(exp5)} |")
 
@@ -312,6 +313,15 @@ def _exp5_lines(out: Path, exp5: Exp5Result) -> list[str]:
                "mustAt(Seller, ReceivePayment, PayPlace) and equals(Pay, ReceivePayment)), one "
                f"policy each by independent PPO, abstract view, {_exp5_reward(exp5)} shaping")
     return lines + _verdict_lines(setting, EXP5_PAPER, ours + ".")
+
+
+def _exp5_tuned_lines(tuned: Exp5Result) -> list[str]:
+    """Beyond the paper: the same market with one network shared by both robots."""
+    if tuned.summary is None or tuned.curves is None:
+        return []
+    return [f"- **Beyond the paper:** `exp5-tuned`, one network shared by both robots (told "
+            f"apart by a one-hot of the robot): {tuned.verdict()}; episode length "
+            f"{_exp5_length(tuned)}."]
 
 
 def _verdict_lines(setting: str, paper: str, ours: str) -> list[str]:
@@ -445,8 +455,11 @@ def write_report(out: str | Path) -> Path:
                                 _ours(experiment, results))
         if experiment is SAFE:
             lines += _safe_table(out, results)
-    lines += _exp5_lines(out, exp5)
+    tuned = load_exp5(out, "exp5-tuned")
+    lines += _exp5_lines(out, exp5) + _exp5_tuned_lines(tuned)
     lines += ["", "## Settings", ""] + _settings_table(results) + [_exp5_row(exp5)]
+    if tuned.summary is not None:
+        lines.append(_exp5_row(tuned, "exp5-tuned", EXP5_TUNED_LABEL))
     lines += _per_trial_lines(results)
     path = out / "REPORT.md"
     tmp = path.with_name(path.name + ".tmp")
