@@ -50,7 +50,7 @@ def test_market_rays_see_items_and_the_other_robot():
     _, state = env.reset(jax.random.key(0), params)
     item_cell = state.item_cell.at[0].set(-1)
     for robots in (state.pos, state.pos.at[1].set(state.pos[0] + jnp.array([0, 2]))):
-        cells, codes = env.changing_cells(item_cell, robots)
+        cells, codes = env.sensed(state.replace(item_cell=item_cell, pos=robots))
         grid = env.codes(item_cell, robots)
         free = np.asarray(grid)[np.asarray(pos)[:, 0], np.asarray(pos)[:, 1]] == FREE
         seen = _compare(lambda p, h: env._caster.cast(p, h, cells, codes),
