@@ -175,10 +175,10 @@ def test_a_store_policy_is_evaluated_in_the_yard_and_listed_per_trial(first_run,
 
 
 def test_a_figure_with_too_few_points_says_so(tmp_path, monkeypatch):
-    import normrl.plots
+    import normrl.experiments.report
 
     drawn = {}
-    monkeypatch.setattr(normrl.plots, "plot_runs",
+    monkeypatch.setattr(normrl.experiments.report, "plot_runs",
                         lambda runs, path, title="", note="": drawn.setdefault(title, note))
     (tmp_path / "exp1").mkdir()
     (tmp_path / "exp1" / "summary.json").write_text(json.dumps(
