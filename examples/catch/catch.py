@@ -55,18 +55,6 @@ def make_env(reward: str = "stop_after_violation"):
     return env, env.make_params()
 
 
-def greedy_adherence(env, params, runners, episodes: int = 1000) -> list[float]:
-    """Each trained seed's adherence rate over ``episodes`` fresh greedy episodes."""
-    import jax
-
-    from normrl.train.evaluate import evaluate
-
-    seeds = jax.tree_util.tree_leaves(runners.params)[0].shape[0]
-    return [evaluate(env, params, jax.tree.map(lambda x, s=seed: x[s], runners.params),
-                     episodes, seed=1000 + seed, max_steps=4 * ROWS).adherence_rate
-            for seed in range(seeds)]
-
-
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=CONFIG.total_steps)
@@ -75,6 +63,7 @@ def main(argv=None) -> None:
     import dataclasses
 
     from normrl.train import train
+    from normrl.train.evaluate import evaluate_seeds
 
     env, params = make_env()
     runners, metrics = train(env, params, dataclasses.replace(CONFIG, total_steps=args.steps),
@@ -82,7 +71,8 @@ def main(argv=None) -> None:
     last = metrics["adherence_rate"][:, -10:].mean(axis=1)
     print("training adherence, last 10 updates, per seed:", [f"{float(a):.3f}" for a in last])
     print("greedy adherence, 1000 fresh episodes, per seed:",
-          [f"{a:.3f}" for a in greedy_adherence(env, params, runners)])
+          [f"{e.adherence_rate:.3f}" for e in evaluate_seeds(env, params, runners,
+                                                               max_steps=4 * ROWS)])
 
 
 if __name__ == "__main__":

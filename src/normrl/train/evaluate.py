@@ -245,6 +245,16 @@ def evaluate(env, env_params, act, episodes: int = 100, seed: int = 0, greedy: b
                       [str(n) for n in env.institution.norms])
 
 
+def evaluate_seeds(env, env_params, runners, episodes: int = 1000, seed: int = 1000,
+                   max_steps: int = 2000) -> list[Evaluation]:
+    """:func:`evaluate` of every trained seed's greedy policy, as :func:`normrl.train.train`
+    returns the runners (the seeds on the leading axis of ``runners.params``); seed ``s``
+    plays its episodes with seed ``seed + s``."""
+    seeds = jax.tree_util.tree_leaves(runners.params)[0].shape[0]
+    return [evaluate(env, env_params, jax.tree.map(lambda x, s=s: x[s], runners.params),
+                     episodes, seed=seed + s, max_steps=max_steps) for s in range(seeds)]
+
+
 def config_for(config: TrainConfig, **overrides) -> TrainConfig:
     """``config`` with the overrides that are not None. A policy moved to another environment
     without a Goods of its own takes that environment's default grounding, not the training
