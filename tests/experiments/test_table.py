@@ -173,14 +173,14 @@ def test_the_safe_settings_train_exp4s_store_with_the_fast_preset_for_1m_steps()
 
 
 def test_all_includes_exp5(monkeypatch, tmp_path):
+    import normrl.experiments.cli
     import normrl.experiments.exp5
-    import normrl.experiments.runner
     from normrl.experiments.cli import run_reproduce
 
     calls = []
     monkeypatch.setattr(normrl.experiments.exp5, "run_exp5",
                         lambda out, **kw: calls.append(("market", out)))
-    monkeypatch.setattr(normrl.experiments.runner, "reproduce",
+    monkeypatch.setattr(normrl.experiments.cli, "reproduce",
                         lambda names, out, budget, progress=None: calls.append(("table", names))
                         or [])
     run_reproduce(_parse("all", "--quick", "--out", str(tmp_path)))

@@ -162,8 +162,8 @@ def test_a_crash_in_a_subprocess_is_exit_3_without_traceback(tmp_path):
     script = ("import sys, normrl.cli as c\n"
               "c._verify = lambda args: 1 / 0\n"  # stands for any bug in a handler
               "p = c.build_parser\n"
-              "def build():\n"
-              "    parser = p()\n"
+              "def build(only=None):\n"
+              "    parser = p(only)\n"
               "    for sub in c._subparsers(parser):\n"
               "        sub.set_defaults(handler=c._verify)\n"
               "    return parser\n"
