@@ -1,9 +1,34 @@
 import importlib.util
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+JAX_CACHE = "JAX_COMPILATION_CACHE_DIR"
+
+
+def pytest_configure(config):
+    """One persistent JAX compilation cache for the whole run, shared by the xdist workers and
+    every ``normrl`` child process they start (all inherit the environment): many tests
+    compile the same small trainer, and a cache hit costs a file read instead of a compile.
+    Traces still happen, so the tests that count compilations (jit cache sizes, trace
+    counters) see every one. The cache lives only for the run; a cache the caller set is
+    kept."""
+    if hasattr(config, "workerinput") or JAX_CACHE in os.environ:
+        return
+    config.normrl_jax_cache = tempfile.mkdtemp(prefix="normrl-tests-jax-cache-")
+    os.environ[JAX_CACHE] = config.normrl_jax_cache
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+
+
+def pytest_unconfigure(config):
+    cache = getattr(config, "normrl_jax_cache", None)
+    if cache:
+        os.environ.pop(JAX_CACHE, None)
+        shutil.rmtree(cache, ignore_errors=True)
 
 
 def _load_example(name: str, folder: str = "examples"):

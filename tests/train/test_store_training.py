@@ -150,22 +150,13 @@ def test_the_near_radius_reaches_the_observation():
 
 def test_a_ragged_last_chunk_is_kept_out_of_the_throughput(tmp_path):
     """A last chunk shorter than --log-every is a new program, compiled when it first runs:
-    the reported env steps/s after compilation must not count that compile. Checked as a
-    ratio of figures taken side by side: 97 updates in chunks of 8 (the last of one update
-    compiles; counting it read 0.03-0.05 of an even run's figure) within 20 % of 96 updates,
-    run just before and just after it (the second reuses the first's program), so that a
-    machine whose load drifts between runs widens the band instead of failing the test."""
-    small = dict(num_envs=64, num_steps=32, minibatch_size=1024, hidden=(16,), log_every=8,
-                 checkpoint_every=1000, seeds=1)
-    per_update = 64 * 32
-
-    def throughput(name, updates):
-        summary = run_training(config(tmp_path, name, total_steps=updates * per_update,
-                                      **small), progress=False).summary
-        assert summary["env_steps_per_seed"] == updates * per_update
-        return summary["env_steps_per_second"]
-
-    before, ragged, after = throughput("before", 96), throughput("ragged", 97), \
-        throughput("after", 96)
-    assert 0.8 * min(before, after) <= ragged <= 1.2 * max(before, after), (before, ragged,
-                                                                             after)
+    the reported env steps/s after compilation must not count that compile. 25 updates in
+    chunks of 8 run three chunks of 8 and one of 1; the first of each length compiles, so the
+    figure counts the other two chunks' 16 updates, of every trial."""
+    seeds, per_update = 2, 64 * 32
+    summary = run_training(config(tmp_path, "ragged", total_steps=25 * per_update, num_envs=64,
+                                  num_steps=32, minibatch_size=1024, hidden=(16,), log_every=8,
+                                  checkpoint_every=1000, seeds=seeds), progress=False).summary
+    assert summary["env_steps_per_seed"] == 25 * per_update
+    assert summary["timed_env_steps"] == 16 * per_update * seeds
+    assert summary["env_steps_per_second"] > 0 and summary["compile_seconds"] > 0

@@ -215,6 +215,7 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
         "final_episode_length": [last[s]["episode_length"] for s in range(config.seeds)],
         # after compilation: the chunks of a length already compiled (None when there were none)
         "env_steps_per_second": (timed_steps / timed_seconds) if timed_seconds else None,
+        "timed_env_steps": timed_steps,  # the env steps (all trials) that figure counts
         "overall_env_steps_per_second": (done_updates * config.batch_size * config.seeds
                                          / max(wall, 1e-9)),
         "compile_seconds": compile_seconds,
