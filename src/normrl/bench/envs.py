@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -27,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 
 from normrl.bench.plain import wrapped
 from normrl.envs.base import batch_step_autoreset
@@ -39,49 +41,64 @@ WRAPPED_WORLDS = SETUPS[:3]
 
 
 def _program(env, num_envs: int, steps: int, reset_ratio: int, agents: int):
-    """The jitted random-action run of ``env``, built once per environment object and shape,
-    so that the rounds of a measurement reuse one compilation."""
+    """``(start, run)``, jitted once per environment object and shape, so that the rounds of a
+    measurement reuse one compilation: ``start(key, params)`` resets the batch, ``run(carry,
+    params)`` steps it ``steps`` times and returns the carry to go on from."""
     key = (id(env), num_envs, steps, reset_ratio, agents)
     if key in _PROGRAMS:
         return _PROGRAMS[key][1]
     action_shape = (num_envs, agents) if agents > 1 else (num_envs,)
 
     @jax.jit
-    def run(key, params):
-        _, state = jax.vmap(env.reset, (0, None))(jax.random.split(key, num_envs), params)
+    def start(key, params):
+        key, k_reset = jax.random.split(key)
+        obs, state = jax.vmap(env.reset, (0, None))(jax.random.split(k_reset, num_envs),
+                                                    params)
+        return state, key, jnp.zeros_like(obs), jnp.zeros(action_shape, jnp.float32)
 
+    @jax.jit
+    def run(carry, params):
         def body(carry, _):
-            state, key = carry
+            state, key, obs_total, reward_total = carry
             key, k_act, k_step = jax.random.split(key, 3)
             actions = jax.random.randint(k_act, action_shape, 0, env.num_actions)
             out = batch_step_autoreset(env, k_step, state, actions, params, reset_ratio)
-            # consume the observation too: XLA would drop an unused one (the sensor rays)
-            return (out[1], key), out[2].sum() + out[0].sum()
+            # the outputs go into running totals, as a rollout writes them into its buffer: XLA
+            # would drop an unused observation (the sensor rays), and a sum per step would time
+            # XLA's reduction of whatever it fuses into it
+            return (out[1], key, obs_total + out[0], reward_total + out[2]), None
 
-        _, rewards = jax.lax.scan(body, (state, key), None, length=steps)
-        return rewards.sum()
+        return jax.lax.scan(body, carry, None, length=steps)[0]
 
-    _PROGRAMS[key] = (env, run)  # the env is kept alive, so its id stays its own
-    return run
+    _PROGRAMS[key] = (env, (start, run))  # the env is kept alive, so its id stays its own
+    return start, run
 
 
 _PROGRAMS: dict[tuple, tuple[Any, Any]] = {}
+
+
+def _warmed(env, params, num_envs: int, steps: int, reset_ratio: int, agents: int):
+    """``(run, carry, compile_s)``: the compiled run and a batch already ``steps`` steps past
+    its start, where every episode is young and none ends (no reset is computed then), so
+    that the timed calls see steady state."""
+    start, run = _program(env, num_envs, steps, reset_ratio, agents)
+    begin = time.perf_counter()
+    carry = jax.block_until_ready(run(start(jax.random.key(0), params), params))
+    return run, carry, time.perf_counter() - begin
 
 
 def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                reset_ratio: int = 1, agents: int = 1,
                clock: Callable[[], float] = time.perf_counter) -> dict[str, Any]:
     """Steps/s of any functional environment at ``num_envs``, random actions, auto-reset
-    (``clock``: wall time, or ``time.process_time`` for the CPU time of the process)."""
-    run = _program(env, num_envs, steps, reset_ratio, agents)
-    start = time.perf_counter()
-    run(jax.random.key(0), params).block_until_ready()
-    compile_s = time.perf_counter() - start
+    (``clock``: wall time, or ``time.process_time`` for the CPU time of the process), best of
+    ``repeats`` calls in steady state."""
+    run, carry, compile_s = _warmed(env, params, num_envs, steps, reset_ratio, agents)
     times = []
-    for i in range(repeats):
-        start = clock()
-        run(jax.random.key(i + 1), params).block_until_ready()
-        times.append(clock() - start)
+    for _ in range(repeats):
+        begin = clock()
+        carry = jax.block_until_ready(run(carry, params))
+        times.append(clock() - begin)
     return {"num_envs": num_envs, "steps": steps, "agents": agents, "compile_s": compile_s,
             "times_s": times, "steps_per_s": num_envs * steps / min(times)}
 
@@ -101,20 +118,29 @@ def world_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeat
     return {"env": env_id, **throughput(env.env, params.inner, num_envs, steps, repeats)}
 
 
-def plain_versus_wrapped(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
-                         rounds: int = 3) -> dict[str, Any]:
-    """Cart-pole raw and wrapped with a 3-norm institution, interleaved, best of each, in CPU
-    time of the process."""
+def plain_versus_wrapped(num_envs: int = 4096, steps: int = 200,
+                         rounds: int = 7) -> dict[str, Any]:
+    """Cart-pole raw and wrapped with a 3-norm institution in alternating calls (raw, wrapped,
+    raw, ...), each in CPU time of the process, so that a shared machine's load falls on both
+    alike: the ratio is the median of the rounds' ratios (its range beside it), the steps/s
+    each side's best call."""
     name, raw, raw_params, env, params = wrapped()
-    best = {"raw": 0.0, "wrapped": 0.0}
+    sides = {"raw": (raw, raw_params), "wrapped": (env, params)}
+    runs = {side: list(_warmed(e, p, num_envs, steps, 1, 1)[:2]) + [p]
+            for side, (e, p) in sides.items()}
+    times: dict[str, list[float]] = {side: [] for side in sides}
     for _ in range(rounds):
-        best["raw"] = max(best["raw"], throughput(raw, raw_params, num_envs, steps, repeats,
-                                                  clock=time.process_time)["steps_per_s"])
-        best["wrapped"] = max(best["wrapped"], throughput(env, params, num_envs, steps, repeats,
-                                                          clock=time.process_time)["steps_per_s"])
-    return {"env": name, "norms": env.num_norms,
-            "num_envs": num_envs, "raw_steps_per_s": best["raw"],
-            "wrapped_steps_per_s": best["wrapped"], "ratio": best["wrapped"] / best["raw"]}
+        for side, entry in runs.items():
+            run, carry, p = entry
+            begin = time.process_time()
+            entry[1] = jax.block_until_ready(run(carry, p))
+            times[side].append(time.process_time() - begin)
+    ratios = sorted(r / w for r, w in zip(times["raw"], times["wrapped"]))
+    return {"env": name, "norms": env.num_norms, "num_envs": num_envs, "rounds": rounds,
+            "raw_steps_per_s": num_envs * steps / min(times["raw"]),
+            "wrapped_steps_per_s": num_envs * steps / min(times["wrapped"]),
+            "ratio": statistics.median(ratios), "ratio_range": (ratios[0], ratios[-1]),
+            "times_s": times}
 
 
 def env_section(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
@@ -135,14 +161,15 @@ def env_section(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
         figures[f"{key}_wrapped_over_world"] = ratio
         log(f"{env_id:>15}: world alone {world['steps_per_s']:>12,.0f} steps/s; wrapped / "
             f"alone {ratio:.2f}")
-    plain = plain_versus_wrapped(num_envs, steps, repeats)
+    plain = plain_versus_wrapped(num_envs, steps, 2 * repeats + 1)
     figures["plain"] = plain
     figures["plain_raw_steps_per_s"] = plain["raw_steps_per_s"]
     figures["plain_wrapped_steps_per_s"] = plain["wrapped_steps_per_s"]
     figures["plain_wrapped_ratio"] = plain["ratio"]
     log(f"{plain['env']}: raw {plain['raw_steps_per_s']:,.0f} steps/s, wrapped with "
         f"{plain['norms']} norms {plain['wrapped_steps_per_s']:,.0f} steps/s, ratio "
-        f"{plain['ratio']:.2f} at {num_envs} envs")
+        f"{plain['ratio']:.2f} (rounds {plain['ratio_range'][0]:.2f}-"
+        f"{plain['ratio_range'][1]:.2f}) at {num_envs} envs")
     return figures
 
 

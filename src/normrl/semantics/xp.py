@@ -17,6 +17,7 @@ with a leading batch axis (the triple masks stay unbatched).
 
 from __future__ import annotations
 
+import itertools
 from functools import cache
 from types import ModuleType
 from typing import Any
@@ -33,6 +34,10 @@ FUNCTIONS = (
 )
 DTYPES = ("bool", "int8", "int32", "uint8", "float32")
 BACKENDS = ("numpy", "jax")
+UNROLLED_SUM_SIZE = 16
+"""On JAX, a float ``xp.sum`` over at most this many elements per result is a chain of adds:
+XLA's CPU backend hands float reductions to a library kernel (YNNPACK) whose cost on a batch of
+small rows (4096 rows of 3, the norm reward's sum over norms) is tens of times the adds'."""
 
 
 class ArrayNamespace:
@@ -78,10 +83,28 @@ def numpy_namespace() -> ArrayNamespace:
 
 @cache
 def jax_namespace() -> ArrayNamespace:
+    """JAX, with float sums over a few elements unrolled into adds (:data:`UNROLLED_SUM_SIZE`),
+    which fuse into the surrounding loop."""
     # lazy: keeps import normrl free of JAX
     import jax.numpy as jnp
 
-    return _common(jnp, "jax")
+    def sum_(x, axis=None, **options):
+        x = jnp.asarray(x)
+        axes = range(x.ndim) if axis is None else np.atleast_1d(axis).tolist()
+        axes = sorted({a % x.ndim for a in axes})
+        size = int(np.prod([x.shape[a] for a in axes], dtype=int))
+        wide_float = jnp.issubdtype(x.dtype, jnp.floating) and x.dtype.itemsize >= 4
+        if options or not wide_float or not 0 < size <= UNROLLED_SUM_SIZE:
+            return jnp.sum(x, axis=axis, **options)
+        # one slice per element of the reduced axes, added up in index order
+        picks = itertools.product(*(range(n) if a in axes else (slice(None),)
+                                    for a, n in enumerate(x.shape)))
+        total = None
+        for pick in picks:
+            total = x[pick] if total is None else total + x[pick]
+        return total
+
+    return _common(jnp, "jax", sum=sum_)
 
 
 def namespace(backend: str) -> ArrayNamespace:
