@@ -18,7 +18,6 @@ EPYC, no GPU, shared): greedy adherence 1.000 and 1.000 over 1000 fresh episodes
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import normrl
@@ -56,23 +55,9 @@ def make_env(reward: str = "stop_after_violation"):
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=CONFIG.total_steps)
-    parser.add_argument("--seeds", type=int, default=2)
-    args = parser.parse_args(argv)
-    import dataclasses
+    from normrl.train.evaluate import example_main
 
-    from normrl.train import train
-    from normrl.train.evaluate import evaluate_seeds
-
-    env, params = make_env()
-    runners, metrics = train(env, params, dataclasses.replace(CONFIG, total_steps=args.steps),
-                             seeds=args.seeds)
-    last = metrics["adherence_rate"][:, -10:].mean(axis=1)
-    print("training adherence, last 10 updates, per seed:", [f"{float(a):.3f}" for a in last])
-    print("greedy adherence, 1000 fresh episodes, per seed:",
-          [f"{e.adherence_rate:.3f}" for e in evaluate_seeds(env, params, runners,
-                                                               max_steps=4 * ROWS)])
+    example_main(__doc__.splitlines()[0], make_env, CONFIG, max_steps=4 * ROWS, argv=argv)
 
 
 if __name__ == "__main__":

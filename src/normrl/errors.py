@@ -56,6 +56,12 @@ class TrajectoryError(NormrlError):
     """A trajectory (JSON lines) is malformed or names unknown entities."""
 
 
+class LabelingError(TrajectoryError):
+    """A labeling function returned something that is not a frame of the domain, or (in the
+    functional wrapper) cannot be traced. The Gymnasium-side wrappers and the functional
+    wrapper raise this one class."""
+
+
 class QualifierError(NormrlError):
     """A qualifier definition is invalid or clashes with a registered one."""
 

@@ -159,6 +159,14 @@ def test_bad_labels_get_one_clear_error(output, message, example, backend):
     assert text.endswith(f"e.g. {example}")  # an example of the class that failed
 
 
+def test_one_labeling_error_for_every_wrapper():
+    import normrl.errors
+    import normrl.functional
+
+    # ``except LabelingError`` catches the Gymnasium wrappers' and the functional wrapper's
+    assert LabelingError is normrl.functional.LabelingError is normrl.errors.LabelingError
+
+
 def test_an_atom_of_one_name_says_name():
     from normrl.domain import parse_domain
 

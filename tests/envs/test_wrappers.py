@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from normrl.envs.base import batch_step_autoreset
+from normrl.functional.base import batch_step_autoreset
 from normrl.envs.registry import make
 from normrl.envs.wrappers import FrameStackObservation
 from normrl.train.config import TrainConfig

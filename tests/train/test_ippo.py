@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from normrl.envs.base import Environment, norm_info
+from normrl.functional.base import Environment, norm_info
 from normrl.train.config import TrainConfig
 from normrl.experiments.exp5 import run_exp5
 from normrl.train.ippo import IPPO, init_vmapped, train_chunk_vmapped

@@ -9,7 +9,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from normrl.envs.base import Environment, norm_info
+from normrl.functional.base import Environment, norm_info
 
 LENGTH = 6
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import normrl
-from normrl.envs.base import batch_step_autoreset
+from normrl.functional.base import batch_step_autoreset
 from normrl.functional import Shield, Shielded, ShieldError
 from normrl.functional.shield import new_violations, step_keys
 from normrl.train.masking import masked_logits

@@ -43,9 +43,7 @@ def predicted_action_masks(wrapper: Any) -> np.ndarray:
     after = []
     for action in range(space.start, space.start + space.n):
         atoms = wrapper.predict(obs, action, info, wrapper.env)
-        key = core.atoms.key(atoms)
-        if key is None:  # not a frame: the one LabelingError, naming predict
-            key = core.key(wrapper.predict, atoms, wrapper._t, wrapper.episode)
+        key = core.key(wrapper.predict, atoms, wrapper._t, wrapper.episode)
         after.append(wrapper._advance(key)[1][0])  # the wrapper's own node stays as it is
     ns, before = np.stack(after), np.asarray(wrapper._ns)
     allowed = ~np.any((ns == VIOLATED) & (before != VIOLATED), axis=-1)

@@ -10,7 +10,7 @@ Keyword arguments are those of :func:`normrl.envs.make`. ``info`` holds ``ns`` (
 state), ``cost`` (norms in v) and ``adheres`` as NumPy values. The vector env resets an
 ended sub-environment in the same step (``AutoresetMode.SAME_STEP``): the returned
 observation starts the new episode and ``info["final_obs"]`` is the ended one's last;
-``reset_ratio`` > 1 turns on optimistic resets (:func:`normrl.envs.base.batch_step_autoreset`).
+``reset_ratio`` > 1 turns on optimistic resets (:func:`normrl.functional.base.batch_step_autoreset`).
 
 gymnasium is an optional extra (``pip install normrl[gym]``); JAX loads on first use.
 """

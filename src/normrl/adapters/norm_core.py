@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from normrl.domain import ENTITY_KINDS, Domain
-from normrl.errors import TrajectoryError
+from normrl.errors import LabelingError, TrajectoryError
 from normrl.monitor import Monitor, MonitorState, step_state
 from normrl.rewards import FAMILIES, RewardParams, norm_reward, reward_init
 from normrl.semantics.automaton import leaves
@@ -33,10 +33,6 @@ BACKENDS = ("numpy", "jax")
 PathLike = str | os.PathLike
 WORD_BITS = 64
 """A batch frame of up to this many atoms is keyed by one integer."""
-
-
-class LabelingError(TrajectoryError):
-    """A labeling function returned something that is not a frame of the domain."""
 
 
 def _preview(value: Any, limit: int = 200) -> str:
@@ -233,8 +229,9 @@ class NormCore:
         return (after.summaries, ns_after, final_after, carry), (ns_after, final_after, reward)
 
     def key(self, labeling: Any, atoms: Any, step: int, episode: int) -> Hashable:
-        """The labeling's output as a frame key (:class:`AtomIndex`); one clear error if it is
-        not a frame of the domain."""
+        """The labeling's output as a frame key: the index's fast path (:class:`AtomIndex`),
+        else the full check, which gives the one LabelingError (naming ``labeling``, the step and
+        the episode) whatever the backend. Every wrapper's step goes through here."""
         key = self.atoms.key(atoms)
         if key is None:  # the full check: a LabelingError, or a frame in a form the index skips
             frame = self.to_frame(labeling, atoms, step, episode)

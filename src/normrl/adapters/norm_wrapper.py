@@ -136,9 +136,7 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         obs, reward, terminated, truncated, info = self.env.step(action)
         core = self.core
         atoms = self.labeling(obs, action, info, self.env)
-        key = core.atoms.key(atoms)
-        if key is None:  # not a frame: the one LabelingError, whatever the backend
-            key = core.key(self.labeling, atoms, self._t, self.episode)
+        key = core.key(self.labeling, atoms, self._t, self.episode)
         edges = getattr(self._node, "edges", None)  # NumPy: a transition seen before, looked up
         edge = edges.get(key) if edges is not None else None
         self._node, (ns, gained, ends, norms) = self._advance(key) if edge is None else edge

@@ -79,9 +79,7 @@ class NormParallelWrapper(BaseParallelWrapper):
         observations, rewards, terminations, truncations, infos = self.env.step(actions)
         core = self.core
         atoms = self.labeling(observations, actions, infos, self.env)
-        key = core.atoms.key(atoms)
-        if key is None:  # not a frame: the one LabelingError, whatever the backend
-            key = core.key(self.labeling, atoms, self._t, self.episode)
+        key = core.key(self.labeling, atoms, self._t, self.episode)
         if core.backend == "numpy":
             self._node, (ns, final, reward) = self._automaton.advance(self._node, key,
                                                                      core.atoms.frame)

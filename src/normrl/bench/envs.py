@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 
 from normrl.bench.plain import wrapped
-from normrl.envs.base import batch_step_autoreset
+from normrl.functional.base import batch_step_autoreset
 from normrl.envs.registry import make
 
 # (key in the JSON, environment id, make() keywords)

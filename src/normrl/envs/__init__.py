@@ -17,7 +17,7 @@ __all__ = ["ENV_IDS", "Environment", "batch_step_autoreset", "make"]
 def __getattr__(name: str) -> Any:
     if name in ("Environment", "batch_step_autoreset"):
         # lazy: keeps import normrl.envs free of JAX
-        from normrl.envs import base
+        from normrl.functional import base
 
         return getattr(base, name)
     raise AttributeError(f"module 'normrl.envs' has no attribute '{name}'")

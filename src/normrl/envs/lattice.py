@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from normrl.envs import views
-from normrl.envs.base import Environment, Params, State
+from normrl.functional.base import Environment, Params, State
 from normrl.envs.rays import ray_table
 from normrl.grounding import Grounding
 from normrl.institution.model import Institution

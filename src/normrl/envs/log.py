@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from normrl.envs.base import Environment, Wrapper
+from normrl.functional.base import Environment, Wrapper
 
 
 class LogState(NamedTuple):

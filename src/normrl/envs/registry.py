@@ -56,7 +56,7 @@ from normrl.grounding import Grounding
 from normrl.institution import Institution
 
 if TYPE_CHECKING:
-    from normrl.envs.base import Environment
+    from normrl.functional.base import Environment
 
 @dataclass(frozen=True)
 class EnvEntry:

@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from normrl.envs.base import Environment, Wrapper
+from normrl.functional.base import Environment, Wrapper
 
 
 class StackedState(NamedTuple):

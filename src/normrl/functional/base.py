@@ -174,7 +174,7 @@ class Wrapper(Environment):
 
     def __init__(self, env: Environment):
         self.env = env
-        self.name = env.name
+        self.name = getattr(env, "name", type(env).__name__)
 
     def default_params(self):
         return self.env.default_params()

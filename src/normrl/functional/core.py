@@ -51,6 +51,7 @@ import numpy as np
 from normrl.functional.base import (
     Environment,
     ProtocolError,
+    Wrapper,
     grounding_candidates,
     norm_info,
     sample_grounding,
@@ -159,8 +160,11 @@ def check_protocol(env: Any) -> None:
                                 f"expected {method}({', '.join(args)})")
 
 
-class NormEnv(Environment[NormState, NormParams]):
-    """An institution around a functional environment (see the module docstring)."""
+class NormEnv(Wrapper):
+    """An institution around a functional environment (see the module docstring). What it
+    does not change (the actions, the world's other attributes) is the inner environment's;
+    to the wrappers above it, it is the innermost normrl environment (its planner, viewer and
+    grounding are its own), so :attr:`unwrapped` is itself."""
 
     def __init__(self, env: Any, institution, domain, grounding: Grounding, labeling: Labeling,
                  reward: str = "adherence", groundings: Grounding | Sequence[Grounding] | None
@@ -170,7 +174,8 @@ class NormEnv(Environment[NormState, NormParams]):
         if not callable(labeling):
             raise LabelingError(f"labeling must be a function (state, action, next_state, "
                                 f"info) -> Frame; got {type(labeling).__name__}")
-        self.env, self.institution, self.domain = env, institution, domain
+        super().__init__(env)
+        self.institution, self.domain = institution, domain
         self.grounding, self.labeling, self.observe_norms = grounding, labeling, observe_norms
         self.reward_family = reward
         RewardParams.for_family(reward, len(institution.norms))  # one error for a bad family
@@ -181,7 +186,6 @@ class NormEnv(Environment[NormState, NormParams]):
         # refused here if not admissible, as the main grounding is
         self._extra_masks = tuple(self._extra_masks_of(i, g) for i, g in extras)
         self.spec = FrameSpec.of(domain)
-        self.name = getattr(env, "name", type(env).__name__)
         self._candidates = (groundings, weights)
         self._kind = type(env).__name__
         # the default grounding and candidates are refused here if they are not admissible
@@ -339,13 +343,8 @@ class NormEnv(Environment[NormState, NormParams]):
         every = sum(m.num_norms for m in self.monitors)
         return size + 3 * every if self.observe_norms else size
 
-    @property
-    def num_actions(self) -> int:
-        return self.env.num_actions
-
-    @property
-    def action_names(self) -> tuple[str, ...]:
-        return self.env.action_names
+    unwrapped = Environment.unwrapped
+    unwrapped_state = Environment.unwrapped_state
 
     def plan(self, params: NormParams, state: NormState):
         """The inner world's planner over this wrapper's step (it needs the monitor)."""

@@ -23,12 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from normrl.domain import Domain
-from normrl.errors import TrajectoryError, did_you_mean, expected_one_of
-
-
-class LabelingError(TrajectoryError):
-    """A labeling function returned something that is not a frame of the domain, or cannot be
-    traced."""
+from normrl.errors import LabelingError, did_you_mean, expected_one_of
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ and action layouts match; a mismatch is refused with a clear error.
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -27,7 +28,7 @@ from normrl.train.config import TrainConfig
 from normrl.train.masking import masked_logits
 from normrl.train.networks import initial_memory, policy_step
 from normrl.train.ppo import init_vmapped
-from normrl.train.trainer import trainer_for
+from normrl.train.trainer import train, trainer_for
 
 
 @dataclass(frozen=True)
@@ -286,3 +287,23 @@ def planner_optimum(env, env_params, limit: int | None = None):
         return lengths
 
     return optimum
+
+
+def example_main(description: str, make_env: Callable[[], tuple[Any, Any]],
+                 config: TrainConfig, max_steps: int, argv: list[str] | None = None) -> None:
+    """The ``main`` of a worked example (``examples/catch``, ``examples/knapsack``): train
+    ``make_env()``'s environment with ``config`` (``--steps``, ``--seeds`` on the command line)
+    and print each seed's training adherence over the last 10 updates and its greedy policy's
+    adherence over 1000 fresh episodes of at most ``max_steps`` steps."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--steps", type=int, default=config.total_steps)
+    parser.add_argument("--seeds", type=int, default=2)
+    args = parser.parse_args(argv)
+    env, params = make_env()
+    runners, metrics = train(env, params, replace(config, total_steps=args.steps),
+                             seeds=args.seeds)
+    last = metrics["adherence_rate"][:, -10:].mean(axis=1)
+    print("training adherence, last 10 updates, per seed:", [f"{float(a):.3f}" for a in last])
+    print("greedy adherence, 1000 fresh episodes, per seed:",
+          [f"{e.adherence_rate:.3f}" for e in evaluate_seeds(env, params, runners,
+                                                               max_steps=max_steps)])

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from normrl.envs.base import batch_step_autoreset
+from normrl.functional.base import batch_step_autoreset
 from normrl.envs.log import logged
 from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import optax
 from jax.sharding import PartitionSpec
 
-from normrl.envs.base import batch_step_autoreset
+from normrl.functional.base import batch_step_autoreset
 from normrl.envs.log import logged
 from normrl.functional.shield import Shield, norm_states, step_costs, step_keys
 from normrl.semantics.reference import FULFILLED, VIOLATED
