@@ -242,8 +242,11 @@ def sb3_wrapped(steps: int, n_envs: int = 8, rounds: int = 2,
     ``rewards``, the same PPO. ``stop_after_violation`` leaves the episodes as long as Taxi's
     own (until adherence); ``restart_after_violation`` ends them at the first violation, so
     the wrapped run also pays for many more of Taxi's resets. CPU time of this process (PPO
-    on one torch thread); rounds run the three in alternation, and each figure is the median
-    over rounds (a ratio: of the ratios within each round)."""
+    on one torch thread). One model per side learns in chunks of one rollout and its update,
+    the sides' chunks in alternation (raw, each wrapped, raw, ...), so that a busy spell of the
+    machine falls on all alike; ``rounds`` times over, ``steps`` env steps per side in all.
+    Each side's rate is its env steps over its summed time, the ratio that of the rates; the
+    range of the rounds' ratios goes beside it."""
     # lazy: keeps the sb3 extra optional
     import torch
     from stable_baselines3 import PPO
@@ -252,27 +255,36 @@ def sb3_wrapped(steps: int, n_envs: int = 8, rounds: int = 2,
     taxi = _taxi_module()
     make, wrap = _envs("taxi")
     torch.set_num_threads(1)
+    n_steps = 256
+    chunk = n_steps * n_envs
+    chunks = max(rounds, -(-steps // chunk))
 
-    def run(factory) -> float:
-        vec = DummyVecEnv([factory] * n_envs)
-        model = PPO("MlpPolicy", vec, n_steps=256, batch_size=512, n_epochs=4, seed=0,
-                    policy_kwargs={"net_arch": [64, 64]}, verbose=0)
-        model.learn(total_timesteps=256 * n_envs)  # warm-up rollout and update
-        start = clock()
-        model.learn(total_timesteps=steps, reset_num_timesteps=False)
-        return (model.num_timesteps - 256 * n_envs) / (clock() - start)
+    def model(factory):
+        m = PPO("MlpPolicy", DummyVecEnv([factory] * n_envs), n_steps=n_steps, batch_size=512,
+                n_epochs=4, seed=0, policy_kwargs={"net_arch": [64, 64]}, verbose=0)
+        m.learn(total_timesteps=chunk)  # warm-up rollout and update
+        return m
 
     factories = {"raw": lambda: taxi.TaxiFeatures(make()),
                  **{r: (lambda r=r: wrap(taxi.TaxiFeatures(make()), reward=r)) for r in rewards}}
-    rates: dict[str, list[float]] = {k: [] for k in factories}
-    for _ in range(rounds):  # alternating: a busy spell of the machine hits all alike
-        for k, factory in factories.items():
-            rates[k].append(run(factory))
-    out: dict[str, Any] = {"raw_env_steps_per_s": float(np.median(rates["raw"])),
-                           "n_envs": n_envs, "steps": steps, "rounds": rounds, "runs": rates}
+    models = {k: model(factory) for k, factory in factories.items()}
+    times: dict[str, list[float]] = {k: [] for k in factories}
+    for _ in range(chunks):
+        for k, m in models.items():
+            start = clock()
+            m.learn(total_timesteps=chunk, reset_num_timesteps=False)
+            times[k].append(clock() - start)
+    done = {k: models[k].num_timesteps - chunk for k in models}
+    rate = {k: done[k] / sum(times[k]) for k in models}
+    split = {k: np.array_split(np.asarray(t), rounds) for k, t in times.items()}
+    out: dict[str, Any] = {"raw_env_steps_per_s": rate["raw"], "n_envs": n_envs,
+                           "steps": chunks * chunk, "chunks": chunks, "rounds": rounds,
+                           "times_s": times}
     for reward in rewards:
-        out[reward] = {"wrapped_env_steps_per_s": float(np.median(rates[reward])),
-                       "ratio": float(np.median(np.divide(rates[reward], rates["raw"])))}
+        ratios = [r.sum() / w.sum() for r, w in zip(split["raw"], split[reward])]
+        out[reward] = {"wrapped_env_steps_per_s": rate[reward],
+                       "ratio": rate[reward] / rate["raw"],
+                       "ratio_range": (float(min(ratios)), float(max(ratios)))}
     return out
 
 
