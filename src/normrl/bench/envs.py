@@ -111,57 +111,66 @@ def env_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats:
                                         agents)}
 
 
-def world_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
-                     **make_kwargs) -> dict[str, Any]:
-    """The label-emitting world of ``env_id`` alone, without the norm wrapper."""
-    env, params = make(env_id, **make_kwargs)
-    return {"env": env_id, **throughput(env.env, params.inner, num_envs, steps, repeats)}
+def side_by_side(base: tuple[Any, Any], other: tuple[Any, Any], num_envs: int = 4096,
+                 steps: int = 200, rounds: int = 7, agents: int = 1) -> dict[str, Any]:
+    """Two functional environments ``(env, params)`` in alternating calls (base, other, base,
+    ...), each in CPU time of the process, so that a shared machine's load falls on both
+    alike: ``ratio`` is the median of the rounds' ``other / base`` steps/s (its range beside
+    it), each side's steps/s its best call."""
+    runs = [[*_warmed(env, params, num_envs, steps, 1, agents)[:2], params]
+            for env, params in (base, other)]
+    times: list[list[float]] = [[], []]
+    for _ in range(rounds):
+        for entry, taken in zip(runs, times):
+            run, carry, params = entry
+            begin = time.process_time()
+            entry[1] = jax.block_until_ready(run(carry, params))
+            taken.append(time.process_time() - begin)
+    ratios = sorted(b / o for b, o in zip(*times))
+    return {"num_envs": num_envs, "steps": steps, "rounds": rounds,
+            "base_steps_per_s": num_envs * steps / min(times[0]),
+            "other_steps_per_s": num_envs * steps / min(times[1]),
+            "ratio": statistics.median(ratios), "ratio_range": (ratios[0], ratios[-1]),
+            "times_s": times}
 
 
 def plain_versus_wrapped(num_envs: int = 4096, steps: int = 200,
                          rounds: int = 7) -> dict[str, Any]:
-    """Cart-pole raw and wrapped with a 3-norm institution in alternating calls (raw, wrapped,
-    raw, ...), each in CPU time of the process, so that a shared machine's load falls on both
-    alike: the ratio is the median of the rounds' ratios (its range beside it), the steps/s
-    each side's best call."""
+    """Cart-pole raw and wrapped with a 3-norm institution, :func:`side_by_side`."""
     name, raw, raw_params, env, params = wrapped()
-    sides = {"raw": (raw, raw_params), "wrapped": (env, params)}
-    runs = {side: list(_warmed(e, p, num_envs, steps, 1, 1)[:2]) + [p]
-            for side, (e, p) in sides.items()}
-    times: dict[str, list[float]] = {side: [] for side in sides}
-    for _ in range(rounds):
-        for side, entry in runs.items():
-            run, carry, p = entry
-            begin = time.process_time()
-            entry[1] = jax.block_until_ready(run(carry, p))
-            times[side].append(time.process_time() - begin)
-    ratios = sorted(r / w for r, w in zip(times["raw"], times["wrapped"]))
-    return {"env": name, "norms": env.num_norms, "num_envs": num_envs, "rounds": rounds,
-            "raw_steps_per_s": num_envs * steps / min(times["raw"]),
-            "wrapped_steps_per_s": num_envs * steps / min(times["wrapped"]),
-            "ratio": statistics.median(ratios), "ratio_range": (ratios[0], ratios[-1]),
-            "times_s": times}
+    run = side_by_side((raw, raw_params), (env, params), num_envs, steps, rounds)
+    return {"env": name, "norms": env.num_norms, **run,
+            "raw_steps_per_s": run["base_steps_per_s"],
+            "wrapped_steps_per_s": run["other_steps_per_s"]}
 
 
 def env_section(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                 log: Callable[[str], None] = print) -> dict[str, Any]:
     """Every environment at ``num_envs``, the adherence reward (random episodes run long, so
-    the figure is stepping, not resetting). Best of ``repeats`` calls."""
+    the figure is stepping, not resetting). A lattice world's figure is its best call through
+    the wrapper, in alternation with the world alone (:func:`side_by_side`, ``2 * repeats + 1``
+    rounds); the market's the best of ``repeats`` calls."""
     figures: dict[str, Any] = {"num_envs": num_envs, "steps": steps, "runs": {}}
+    rounds = 2 * repeats + 1
     for key, env_id, kwargs in SETUPS:
-        run = env_throughput(env_id, num_envs, steps, repeats, **kwargs)
-        figures["runs"][key] = run
-        figures[f"{key}_steps_per_s"] = run["steps_per_s"]
-        log(f"{env_id:>15}: {run['steps_per_s']:>12,.0f} env steps/s at {num_envs} envs "
-            f"(compile {run['compile_s']:.1f} s)")
-    for key, env_id, kwargs in WRAPPED_WORLDS:
-        world = world_throughput(env_id, num_envs, steps, repeats, **kwargs)
-        ratio = figures[f"{key}_steps_per_s"] / world["steps_per_s"]
-        figures[f"{key}_world_steps_per_s"] = world["steps_per_s"]
-        figures[f"{key}_wrapped_over_world"] = ratio
-        log(f"{env_id:>15}: world alone {world['steps_per_s']:>12,.0f} steps/s; wrapped / "
-            f"alone {ratio:.2f}")
-    plain = plain_versus_wrapped(num_envs, steps, 2 * repeats + 1)
+        env, params = make(env_id, **kwargs)
+        if (key, env_id, kwargs) in WRAPPED_WORLDS:
+            run = side_by_side((env.env, params.inner), (env, params), num_envs, steps, rounds)
+            figures[f"{key}_steps_per_s"] = run["other_steps_per_s"]
+            figures[f"{key}_world_steps_per_s"] = run["base_steps_per_s"]
+            figures[f"{key}_wrapped_over_world"] = run["ratio"]
+            log(f"{env_id:>15}: {run['other_steps_per_s']:>12,.0f} env steps/s at {num_envs} "
+                f"envs; world alone {run['base_steps_per_s']:>12,.0f}; wrapped / alone "
+                f"{run['ratio']:.2f} (rounds {run['ratio_range'][0]:.2f}-"
+                f"{run['ratio_range'][1]:.2f})")
+        else:
+            agents = int(getattr(env, "num_agents", 1))
+            run = throughput(env, params, num_envs, steps, repeats, agents=agents)
+            figures[f"{key}_steps_per_s"] = run["steps_per_s"]
+            log(f"{env_id:>15}: {run['steps_per_s']:>12,.0f} env steps/s at {num_envs} envs "
+                f"(compile {run['compile_s']:.1f} s)")
+        figures["runs"][key] = {"env": env_id, **run}
+    plain = plain_versus_wrapped(num_envs, steps, rounds)
     figures["plain"] = plain
     figures["plain_raw_steps_per_s"] = plain["raw_steps_per_s"]
     figures["plain_wrapped_steps_per_s"] = plain["wrapped_steps_per_s"]
