@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -27,9 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 
 from normrl.bench.plain import wrapped
-from normrl.envs.base import batch_step_autoreset
+from normrl.functional.base import batch_step_autoreset
 from normrl.envs.registry import make
 
 # (key in the JSON, environment id, make() keywords)
@@ -39,49 +41,64 @@ WRAPPED_WORLDS = SETUPS[:3]
 
 
 def _program(env, num_envs: int, steps: int, reset_ratio: int, agents: int):
-    """The jitted random-action run of ``env``, built once per environment object and shape,
-    so that the rounds of a measurement reuse one compilation."""
+    """``(start, run)``, jitted once per environment object and shape, so that the rounds of a
+    measurement reuse one compilation: ``start(key, params)`` resets the batch, ``run(carry,
+    params)`` steps it ``steps`` times and returns the carry to go on from."""
     key = (id(env), num_envs, steps, reset_ratio, agents)
     if key in _PROGRAMS:
         return _PROGRAMS[key][1]
     action_shape = (num_envs, agents) if agents > 1 else (num_envs,)
 
     @jax.jit
-    def run(key, params):
-        _, state = jax.vmap(env.reset, (0, None))(jax.random.split(key, num_envs), params)
+    def start(key, params):
+        key, k_reset = jax.random.split(key)
+        obs, state = jax.vmap(env.reset, (0, None))(jax.random.split(k_reset, num_envs),
+                                                    params)
+        return state, key, jnp.zeros_like(obs), jnp.zeros(action_shape, jnp.float32)
 
+    @jax.jit
+    def run(carry, params):
         def body(carry, _):
-            state, key = carry
+            state, key, obs_total, reward_total = carry
             key, k_act, k_step = jax.random.split(key, 3)
             actions = jax.random.randint(k_act, action_shape, 0, env.num_actions)
             out = batch_step_autoreset(env, k_step, state, actions, params, reset_ratio)
-            # consume the observation too: XLA would drop an unused one (the sensor rays)
-            return (out[1], key), out[2].sum() + out[0].sum()
+            # the outputs go into running totals, as a rollout writes them into its buffer: XLA
+            # would drop an unused observation (the sensor rays), and a sum per step would time
+            # XLA's reduction of whatever it fuses into it
+            return (out[1], key, obs_total + out[0], reward_total + out[2]), None
 
-        _, rewards = jax.lax.scan(body, (state, key), None, length=steps)
-        return rewards.sum()
+        return jax.lax.scan(body, carry, None, length=steps)[0]
 
-    _PROGRAMS[key] = (env, run)  # the env is kept alive, so its id stays its own
-    return run
+    _PROGRAMS[key] = (env, (start, run))  # the env is kept alive, so its id stays its own
+    return start, run
 
 
 _PROGRAMS: dict[tuple, tuple[Any, Any]] = {}
+
+
+def _warmed(env, params, num_envs: int, steps: int, reset_ratio: int, agents: int):
+    """``(run, carry, compile_s)``: the compiled run and a batch already ``steps`` steps past
+    its start, where every episode is young and none ends (no reset is computed then), so
+    that the timed calls see steady state."""
+    start, run = _program(env, num_envs, steps, reset_ratio, agents)
+    begin = time.perf_counter()
+    carry = jax.block_until_ready(run(start(jax.random.key(0), params), params))
+    return run, carry, time.perf_counter() - begin
 
 
 def throughput(env, params, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                reset_ratio: int = 1, agents: int = 1,
                clock: Callable[[], float] = time.perf_counter) -> dict[str, Any]:
     """Steps/s of any functional environment at ``num_envs``, random actions, auto-reset
-    (``clock``: wall time, or ``time.process_time`` for the CPU time of the process)."""
-    run = _program(env, num_envs, steps, reset_ratio, agents)
-    start = time.perf_counter()
-    run(jax.random.key(0), params).block_until_ready()
-    compile_s = time.perf_counter() - start
+    (``clock``: wall time, or ``time.process_time`` for the CPU time of the process), best of
+    ``repeats`` calls in steady state."""
+    run, carry, compile_s = _warmed(env, params, num_envs, steps, reset_ratio, agents)
     times = []
-    for i in range(repeats):
-        start = clock()
-        run(jax.random.key(i + 1), params).block_until_ready()
-        times.append(clock() - start)
+    for _ in range(repeats):
+        begin = clock()
+        carry = jax.block_until_ready(run(carry, params))
+        times.append(clock() - begin)
     return {"num_envs": num_envs, "steps": steps, "agents": agents, "compile_s": compile_s,
             "times_s": times, "steps_per_s": num_envs * steps / min(times)}
 
@@ -94,55 +111,74 @@ def env_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats:
                                         agents)}
 
 
-def world_throughput(env_id: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
-                     **make_kwargs) -> dict[str, Any]:
-    """The label-emitting world of ``env_id`` alone, without the norm wrapper."""
-    env, params = make(env_id, **make_kwargs)
-    return {"env": env_id, **throughput(env.env, params.inner, num_envs, steps, repeats)}
-
-
-def plain_versus_wrapped(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
-                         rounds: int = 3) -> dict[str, Any]:
-    """Cart-pole raw and wrapped with a 3-norm institution, interleaved, best of each, in CPU
-    time of the process."""
-    name, raw, raw_params, env, params = wrapped()
-    best = {"raw": 0.0, "wrapped": 0.0}
+def side_by_side(base: tuple[Any, Any], other: tuple[Any, Any], num_envs: int = 4096,
+                 steps: int = 200, rounds: int = 7, agents: int = 1) -> dict[str, Any]:
+    """Two functional environments ``(env, params)`` in alternating calls (base, other, base,
+    ...), each in CPU time of the process, so that a shared machine's load falls on both
+    alike: ``ratio`` is the median of the rounds' ``other / base`` steps/s (its range beside
+    it), each side's steps/s its best call."""
+    runs = [[*_warmed(env, params, num_envs, steps, 1, agents)[:2], params]
+            for env, params in (base, other)]
+    times: list[list[float]] = [[], []]
     for _ in range(rounds):
-        best["raw"] = max(best["raw"], throughput(raw, raw_params, num_envs, steps, repeats,
-                                                  clock=time.process_time)["steps_per_s"])
-        best["wrapped"] = max(best["wrapped"], throughput(env, params, num_envs, steps, repeats,
-                                                          clock=time.process_time)["steps_per_s"])
-    return {"env": name, "norms": env.num_norms,
-            "num_envs": num_envs, "raw_steps_per_s": best["raw"],
-            "wrapped_steps_per_s": best["wrapped"], "ratio": best["wrapped"] / best["raw"]}
+        for entry, taken in zip(runs, times):
+            run, carry, params = entry
+            begin = time.process_time()
+            entry[1] = jax.block_until_ready(run(carry, params))
+            taken.append(time.process_time() - begin)
+    ratios = sorted(b / o for b, o in zip(*times))
+    return {"num_envs": num_envs, "steps": steps, "rounds": rounds,
+            "base_steps_per_s": num_envs * steps / min(times[0]),
+            "other_steps_per_s": num_envs * steps / min(times[1]),
+            "ratio": statistics.median(ratios), "ratio_range": (ratios[0], ratios[-1]),
+            "times_s": times}
+
+
+def plain_versus_wrapped(num_envs: int = 4096, steps: int = 200,
+                         rounds: int = 7) -> dict[str, Any]:
+    """Cart-pole raw and wrapped with a 3-norm institution, :func:`side_by_side`."""
+    name, raw, raw_params, env, params = wrapped()
+    run = side_by_side((raw, raw_params), (env, params), num_envs, steps, rounds)
+    return {"env": name, "norms": env.num_norms, **run,
+            "raw_steps_per_s": run["base_steps_per_s"],
+            "wrapped_steps_per_s": run["other_steps_per_s"]}
 
 
 def env_section(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                 log: Callable[[str], None] = print) -> dict[str, Any]:
     """Every environment at ``num_envs``, the adherence reward (random episodes run long, so
-    the figure is stepping, not resetting). Best of ``repeats`` calls."""
+    the figure is stepping, not resetting). A lattice world's figure is its best call through
+    the wrapper, in alternation with the world alone (:func:`side_by_side`, ``2 * repeats + 1``
+    rounds); the market's the best of ``repeats`` calls."""
     figures: dict[str, Any] = {"num_envs": num_envs, "steps": steps, "runs": {}}
+    rounds = 2 * repeats + 1
     for key, env_id, kwargs in SETUPS:
-        run = env_throughput(env_id, num_envs, steps, repeats, **kwargs)
-        figures["runs"][key] = run
-        figures[f"{key}_steps_per_s"] = run["steps_per_s"]
-        log(f"{env_id:>15}: {run['steps_per_s']:>12,.0f} env steps/s at {num_envs} envs "
-            f"(compile {run['compile_s']:.1f} s)")
-    for key, env_id, kwargs in WRAPPED_WORLDS:
-        world = world_throughput(env_id, num_envs, steps, repeats, **kwargs)
-        ratio = figures[f"{key}_steps_per_s"] / world["steps_per_s"]
-        figures[f"{key}_world_steps_per_s"] = world["steps_per_s"]
-        figures[f"{key}_wrapped_over_world"] = ratio
-        log(f"{env_id:>15}: world alone {world['steps_per_s']:>12,.0f} steps/s; wrapped / "
-            f"alone {ratio:.2f}")
-    plain = plain_versus_wrapped(num_envs, steps, repeats)
+        env, params = make(env_id, **kwargs)
+        if (key, env_id, kwargs) in WRAPPED_WORLDS:
+            run = side_by_side((env.env, params.inner), (env, params), num_envs, steps, rounds)
+            figures[f"{key}_steps_per_s"] = run["other_steps_per_s"]
+            figures[f"{key}_world_steps_per_s"] = run["base_steps_per_s"]
+            figures[f"{key}_wrapped_over_world"] = run["ratio"]
+            log(f"{env_id:>15}: {run['other_steps_per_s']:>12,.0f} env steps/s at {num_envs} "
+                f"envs; world alone {run['base_steps_per_s']:>12,.0f}; wrapped / alone "
+                f"{run['ratio']:.2f} (rounds {run['ratio_range'][0]:.2f}-"
+                f"{run['ratio_range'][1]:.2f})")
+        else:
+            agents = int(getattr(env, "num_agents", 1))
+            run = throughput(env, params, num_envs, steps, repeats, agents=agents)
+            figures[f"{key}_steps_per_s"] = run["steps_per_s"]
+            log(f"{env_id:>15}: {run['steps_per_s']:>12,.0f} env steps/s at {num_envs} envs "
+                f"(compile {run['compile_s']:.1f} s)")
+        figures["runs"][key] = {"env": env_id, **run}
+    plain = plain_versus_wrapped(num_envs, steps, rounds)
     figures["plain"] = plain
     figures["plain_raw_steps_per_s"] = plain["raw_steps_per_s"]
     figures["plain_wrapped_steps_per_s"] = plain["wrapped_steps_per_s"]
     figures["plain_wrapped_ratio"] = plain["ratio"]
     log(f"{plain['env']}: raw {plain['raw_steps_per_s']:,.0f} steps/s, wrapped with "
         f"{plain['norms']} norms {plain['wrapped_steps_per_s']:,.0f} steps/s, ratio "
-        f"{plain['ratio']:.2f} at {num_envs} envs")
+        f"{plain['ratio']:.2f} (rounds {plain['ratio_range'][0]:.2f}-"
+        f"{plain['ratio_range'][1]:.2f}) at {num_envs} envs")
     return figures
 
 
