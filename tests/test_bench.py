@@ -95,11 +95,13 @@ def test_table_says_why_the_trial_per_core_figures_are_missing():
 def test_table_says_which_figures_quick_leaves_out():
     figures = {"train": {"fast_env_steps_per_s": 1.5e5, "paper_float32_env_steps_per_s": None,
                          "market_ippo_env_steps_per_s": None,
+                         "market_ippo_shield_over_plain": None,
                          "quick_skipped": "not measured with --quick"}}
     table = format_table(figures).splitlines()
     left_out = [line for line in table if line.endswith("not measured with --quick")]
-    assert len(left_out) == 2
-    assert any("float32" in line for line in left_out) and any("IPPO" in line for line in left_out)
+    assert len(left_out) == 3
+    assert any("float32" in line for line in left_out)
+    assert sum("IPPO" in line for line in left_out) == 2
 
 
 def test_unknown_section_is_refused():

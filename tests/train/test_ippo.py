@@ -91,10 +91,11 @@ def test_two_agents_learn_to_meet(shared):
 
 @pytest.mark.slow  # compiling the market's training program takes ~60 s on 2 shared cores
 def test_run_exp5_writes_per_agent_curves(tmp_path):
+    # through the shield over joint actions: the market is the environment it is for
     c = config(num_envs=8, num_steps=8, minibatch_size=64, view="abstract",
-               reward="transitions", institution="market")
+               reward="transitions", institution="market", shield=True)
     summary = run_exp5(tmp_path, seeds=2, steps=8 * 8 * 10, items=3, max_steps=50, plan=1,
-                       config=c)
+                       config=c, episodes=4)
     import json
     curves = json.loads((tmp_path / "curves.json").read_text())
     assert curves["agents"] == ["robby", "kobby"]
@@ -104,6 +105,13 @@ def test_run_exp5_writes_per_agent_curves(tmp_path):
                for k in ("episode_return", "adherence_rate", "episode_length"))
     assert set(summary["final_return"]) == {"robby", "kobby"}
     assert summary["buyer_alone_optimum"] >= 3  # pick, reach the register, pay
+    norms = len(summary["norms"])
+    assert np.asarray(summary["training_violations"]).shape == (2, norms)
+    assert np.asarray(summary["shield_fallbacks"]).shape == (2,)
+    shielded, alone = summary["evaluation"]["shielded"], summary["evaluation"]["unshielded"]
+    assert len(shielded) == len(alone) == 2 and all(e["shield"] for e in shielded)
+    assert all(len(e["norm_violation_rate"]) == norms and 0 <= e["adherence_rate"] <= 1
+               for e in shielded + alone)
     assert (tmp_path / "exp5.png").exists()
 
 

@@ -84,9 +84,8 @@ def test_a_cost_limit_that_is_not_a_number_is_refused_by_the_parser(capsys, tmp_
     assert "argument --cost-limit: invalid float value: 'abc'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("flags", [{"shield": True}, {"cost_limit": (0.1,)}])
-def test_the_multi_agent_trainer_refuses_the_shield_and_the_cost_limit(flags):
+def test_the_multi_agent_trainer_refuses_the_cost_limit():
     from normrl.train.ippo import IPPO
 
-    with pytest.raises(NormrlError, match="--shield and --cost-limit are for single-agent"):
-        IPPO(TrainConfig(**flags), env=None, env_params=None)  # refused before the env is read
+    with pytest.raises(NormrlError, match="--cost-limit is for single-agent training"):
+        IPPO(TrainConfig(cost_limit=(0.1,)), env=None, env_params=None)  # before the env is read

@@ -49,6 +49,8 @@ _ROWS = (
         skip_key="quick_skipped"),
     Row("train", "shield_over_plain", "PPO fast preset, --shield / without", 0.5, "min"),
     Row("train", "shield_mask_over_step", "  shield's masks / one env step, batch"),
+    Row("train", "market_ippo_shield_over_plain", "IPPO market, --shield (joint) / without",
+        skip_key="quick_skipped"),
     Row("train", "matmul_gflops", "fp32 matmul GFLOP/s"),
     Row("train", "matmul_bf16_gflops", "bf16 matmul GFLOP/s (f32 sums)"),
     Row("train", "paper_roofline_fraction", "paper preset / its precision's matmul roofline"),

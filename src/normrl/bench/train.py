@@ -1,6 +1,7 @@
 """Training throughput: PPO's paper and fast presets and independent PPO in the market, after
 compilation (compile time apart), the fast preset with the one-step shield against without
-it, and the machine's fp32 and bf16 matmul rooflines."""
+it (PPO in the store, IPPO in the market), and the machine's fp32 and bf16 matmul
+rooflines."""
 
 from __future__ import annotations
 
@@ -87,17 +88,28 @@ def preset_throughput(preset: str, env_id: str = "Store3-v0", chunks: int = 3,
             "observation_size": env.observation_size}
 
 
-def shield_overhead(quick: bool, updates: int, env_id: str = "Store3-v0") -> dict[str, Any]:
-    """PPO's fast preset with ``--shield`` against the same preset without it, one trial each:
-    both programs compiled first, then their chunks of ``updates`` updates interleaved (plain,
+def _fast_trainer(env_id: str, multi_agent: bool, **overrides: Any):
+    """The fast preset's trainer of ``env_id``: IPPO (``multi_agent``) as
+    :func:`preset_throughput` builds it, else ``normrl train``'s program."""
+    given = {"env": env_id, "preset": "fast", **overrides}
+    config = with_preset(TrainConfig(**given), set(given) - {"preset"}).resolved()
+    if not multi_agent:
+        return trainer_for(config)
+    env, env_params = make_env(config)
+    return IPPO(config, env, env_params, reset_ratio=config.reset_ratio)
+
+
+def shield_overhead(quick: bool, updates: int, env_id: str = "Store3-v0",
+                    multi_agent: bool = False, **overrides: Any) -> dict[str, Any]:
+    """The fast preset with ``--shield`` against the same preset without it, one trial each
+    (PPO, or with ``multi_agent`` IPPO, whose shield simulates every joint action): both
+    programs compiled first, then their chunks of ``updates`` updates interleaved (plain,
     shield, plain, ...), so that a shared machine's load falls on both alike. The figure is the
     median over the pairs of the shielded run's env steps/s over the plain run's. The plain
-    program is the one :func:`preset_throughput` times (compiled once per process)."""
+    PPO program is the one :func:`preset_throughput` times (compiled once per process)."""
     pairs, mesh, programs = (2 if quick else 5), seed_mesh(1), {}
     for name, shield in (("plain", False), ("shield", True)):
-        given = {"env": env_id, "preset": "fast", "shield": shield}
-        trainer = trainer_for(with_preset(TrainConfig(**given), set(given) - {"preset"})
-                              .resolved())
+        trainer = _fast_trainer(env_id, multi_agent, shield=shield, **overrides)
         runners = init_vmapped(trainer, jax.random.split(jax.random.PRNGKey(0), 1))
         runners = jax.block_until_ready(train_chunk_vmapped(trainer, runners, updates, mesh)[0])
         programs[name] = [trainer, runners, []]
@@ -109,11 +121,14 @@ def shield_overhead(quick: bool, updates: int, env_id: str = "Store3-v0") -> dic
                                                                    mesh)[0])
             rates.append(updates * trainer.config.batch_size / (time.perf_counter() - start))
     plain, shielded = programs["plain"][2], programs["shield"][2]
+    agents = int(getattr(trainer.env, "num_agents", 1))
     return {"env": env_id, "pairs": pairs, "updates_per_chunk": updates,
             "plain_env_steps_per_s": plain, "shield_env_steps_per_s": shielded,
             "shield_over_plain": median([s / p for s, p in zip(shielded, plain)]),
-            "num_actions": trainer.env.num_actions,
-            "mask_over_step": _mask_over_step(trainer, 3 if quick else 20)}
+            "num_actions": trainer.env.num_actions, "agents": agents,
+            "simulated_per_step": trainer.env.num_actions ** agents,
+            "mask_over_step": None if multi_agent else _mask_over_step(trainer,
+                                                                       3 if quick else 20)}
 
 
 def _mask_over_step(trainer, rounds: int, batch: int = 1024) -> float:
@@ -157,6 +172,8 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
                                                   updates_per_chunk=8, multi_agent=True,
                                                   **EXP5_SETTING)
     shield = shield_overhead(quick, fast_updates(quick))
+    market_shield = None if quick else shield_overhead(quick, 8, "Market-v0", multi_agent=True,
+                                                       **EXP5_SETTING)
     per_core = _one_trial_per_core(chunks, paper_updates, fast_updates(quick))
     peak = {k: gflops[r["precision"]] for k, r in (("paper", paper), ("fast", fast))}
     fraction = paper["env_steps_per_s"] * paper["flops_per_env_step"] / (peak["paper"] * 1e9)
@@ -175,12 +192,10 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
             f"(compile {r['compile_s']:.1f} s; {r['precision']}; {r['agents']} agent(s), "
             f"{r['num_envs']} envs x {r['num_steps']} steps, hidden {r['hidden']}, "
             f"{r['epochs']} epochs, {r['seeds']} trial(s) on {r['devices']} device(s))")
-    log(f"--shield / without (fast, {shield['env']}, {shield['pairs']} interleaved pairs of "
-        f"{shield['updates_per_chunk']} updates, each step simulating all "
-        f"{shield['num_actions']} actions): x{shield['shield_over_plain']:.2f} (pairs: "
-        + ", ".join(f"{s / p:.2f}" for s, p in zip(shield["shield_env_steps_per_s"],
-                                                   shield["plain_env_steps_per_s"]))
-        + f"); the masks of a batch of states cost {shield['mask_over_step']:.1f} steps")
+    log(_shield_line(shield)
+        + f"; the masks of a batch of states cost {shield['mask_over_step']:.1f} steps")
+    if market_shield is not None:
+        log(_shield_line(market_shield, "IPPO "))
     all_cores = {f"{k}_all_cores_env_steps_per_s": r["env_steps_per_s"]
                  for k, r in per_core.items() if isinstance(r, dict)}
     if "skipped" in per_core:
@@ -203,9 +218,19 @@ def train_section(quick: bool = False, log: Callable[[str], None] = print) -> di
             "paper_roofline_env_steps_per_s": ceiling["paper"],
             "fast_roofline_env_steps_per_s": ceiling["fast"],
             "shield_over_plain": shield["shield_over_plain"],
+            "market_ippo_shield_over_plain": market_shield and market_shield["shield_over_plain"],
+            "market_shield": market_shield,
             "shield_mask_over_step": shield["mask_over_step"], "shield": shield,
             "paper_target": PAPER_TARGET, "fast_target": FAST_TARGET,
             "shield_target": SHIELD_TARGET, "runs": runs}
+
+
+def _shield_line(shield: dict[str, Any], trainer: str = "") -> str:
+    return (f"{trainer}--shield / without (fast, {shield['env']}, {shield['pairs']} interleaved "
+            f"pairs of {shield['updates_per_chunk']} updates, each step simulating all "
+            f"{shield['simulated_per_step']} (joint) actions): x{shield['shield_over_plain']:.2f} "
+            "(pairs: " + ", ".join(f"{s / p:.2f}" for s, p in zip(
+                shield["shield_env_steps_per_s"], shield["plain_env_steps_per_s"])) + ")")
 
 
 def _one_trial_per_core(chunks: int, paper_chunk: int, fast_chunk: int) -> dict[str, Any]:

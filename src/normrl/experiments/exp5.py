@@ -17,7 +17,8 @@ from normrl.envs.market.planner import buyer_alone_plan
 from normrl.experiments.curves import exp5_curves, plot_exp5
 from normrl.experiments.report import EXP5_TITLE
 from normrl.train.config import TrainConfig, with_preset
-from normrl.train.ippo import train_seeds
+from normrl.train.ippo import IPPO, train_seeds
+from normrl.train.ippo_evaluate import evaluate_agents
 
 
 # Experiment 5's settings of ``normrl reproduce``: TrainConfig fields over the preset's, and
@@ -42,7 +43,8 @@ def setting_config(name: str, preset: str) -> tuple[TrainConfig, bool]:
 
 def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items: int = 13,
              reward: str = "restart_after_violation", max_steps: int = 2000, plan: int = 8,
-             config: TrainConfig | None = None, shared: bool = False) -> dict[str, Any]:
+             config: TrainConfig | None = None, shared: bool = False,
+             episodes: int = 100) -> dict[str, Any]:
     """Experiment 5: buyer and seller trained in parallel (abstract view, shaping); with
     ``shared`` one network for both robots, told apart by a one-hot of the robot
     (:class:`~normrl.train.ippo.IPPO`). The config's ``observe_at`` reaches the market.
@@ -52,7 +54,10 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
     matplotlib, ``out/exp5.png`` (the report's figure,
     :func:`~normrl.experiments.curves.plot_exp5`). The summary sets the final episode length
     against a lower bound: the mean over ``plan`` random starts of the buyer's optimum alone
-    (:mod:`normrl.envs.market.planner`).
+    (:mod:`normrl.envs.market.planner`), and counts per trial the violations committed in
+    training (one per norm, in the order of ``norms``) and the shield's fallbacks. A config
+    with ``shield`` evaluates every trial's final policies on ``episodes`` sampled episodes,
+    through the shield and without it (:func:`~normrl.train.ippo_evaluate.evaluate_agents`).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -64,7 +69,7 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
     env, params = make_market(institution=config.institution, items=items, view=config.view,
                               reward=config.reward, max_steps=max_steps,
                               observe_at=config.observe_at)
-    _, metrics = train_seeds(config, env, params, seeds, shared=shared)
+    runners, metrics = train_seeds(config, env, params, seeds, shared=shared)
     chunks = metrics["episode_return"].shape[0]
     per_chunk = max(1, config.num_updates // 10)
     env_steps = [(i + 1) * per_chunk * config.batch_size for i in range(chunks)]
@@ -78,7 +83,13 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
              "shared": shared,
              "final_episode_length": float(metrics["episode_length"][-1].mean()),
              "final_return": dict(zip(env.agents, metrics["episode_return"][-1].mean(0).tolist())),
+             "norms": [str(n) for n in env.institution.norms],
+             "training_violations": metrics["training_violations"].sum(0).tolist(),  # [S, N]
+             "shield_fallbacks": metrics["shield_fallbacks"].sum(0).tolist(),
              "config": config.to_json(), "items": items}
+    if config.shield:
+        final["evaluation"] = _evaluations(config, env, params, runners, shared, episodes,
+                                           max_steps)
     if plan > 0:
         bound = _buyer_alone_bound(env, params, plan, max_steps)
         final["buyer_alone_optimum"] = bound
@@ -87,6 +98,17 @@ def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items:
     if find_spec("matplotlib") is not None:  # the figure needs the optional plot extra
         plot_exp5(exp5_curves(out), out / "exp5.png", EXP5_TITLE)
     return final
+
+
+def _evaluations(config, env, params, runners, shared: bool, episodes: int,
+                 max_steps: int) -> dict[str, list[dict[str, Any]]]:
+    """Per trial, the final policies evaluated without the shield and through it."""
+    trainer = IPPO(config, env, params, shared=shared)
+    trials = jax.tree.leaves(runners.params)[0].shape[0]
+    return {("shielded" if shield else "unshielded"): [
+        evaluate_agents(trainer, jax.tree.map(lambda x, s=s: x[s], runners.params), episodes,
+                        seed=1000 + s, shield=shield, max_steps=max_steps)
+        for s in range(trials)] for shield in (False, True)}
 
 
 def _buyer_alone_bound(env, params, starts: int, max_steps: int) -> float:

@@ -13,6 +13,11 @@ no weights and no gradients, only the trajectory (paper, Experiment 5). Padded a
 seller has 7 standard actions, the buyer 8) do nothing, like the abstract view's acts that
 ground no behavior of an agent, and are left to the policy to ignore.
 
+With ``config.shield`` the agents act through the one-step shield over joint actions, drawn
+agent by agent (:mod:`normrl.train.joint_shield`); each agent's masked logits are −∞ in its
+sampling and its loss. :func:`normrl.train.ippo_evaluate.evaluate_agents` plays the trained
+policies with the shield and without it.
+
 :func:`normrl.experiments.exp5.run_exp5` trains both robots of ``Market-v0`` over seeds and
 writes per-agent curves.
 """
@@ -29,8 +34,11 @@ import numpy as np
 from normrl.envs.base import batch_step_autoreset
 from normrl.envs.log import logged
 from normrl.errors import NormrlError
+from normrl.functional.shield import step_keys
+from normrl.train import masking
 from normrl.train.config import TrainConfig
 from normrl.train.devices import seed_mesh, shard_over_seeds
+from normrl.train.joint_shield import choose_joint, joint_masks, joint_shield
 from normrl.train.networks import apply_mlp, init_actor_critic
 
 # the vmapped entry points only call trainer.init / trainer.train_chunk: they serve IPPO as well
@@ -39,6 +47,7 @@ from normrl.train.ppo import (
     Runner,
     Transition,
     add_ended_episodes,
+    committed_violations,
     gae,
     init_vmapped,
     train_chunk_vmapped,
@@ -70,20 +79,23 @@ class IPPO:
         if config.recurrent:
             raise NormrlError("--recurrent is for single-agent training; the multi-agent "
                               "trainer (Exp 5) has feed-forward policies only")
-        if config.shield or config.cost_limit:
-            raise NormrlError("--shield and --cost-limit are for single-agent training; the "
-                              "multi-agent trainer (Exp 5) neither shields nor constrains its "
-                              "agents (normrl.functional.Shield.agent_masks gives the masks)")
+        if config.cost_limit:
+            raise NormrlError("--cost-limit is for single-agent training: the market's costs "
+                              "belong to the joint trajectory (equals binds both robots' acts), "
+                              "so one agent's Lagrange multiplier would price the other's "
+                              "violations; train the agents with --shield instead")
 
-        env = logged(env)
-        self.config, self.env, self.env_params = config, env, env_params
+        name, env = type(env).__name__, logged(env)
+        self.config, self.env, self.env_params, self.env_name = config, env, env_params, name
+        # the shield steps the logged env, whose state the runner holds; errors name the env
+        self.shield = joint_shield(env, env_params, name) if config.shield else None
         self.num_agents = int(env.num_agents)
         self.reset_ratio, self.shared = reset_ratio, shared
         self.input_size = env.observation_size + (self.num_agents if shared else 0)
         # a single-agent PPO supplies the optimiser and the update; shared, it sees A times
         # the environments per update (same number of updates, so the same LR schedule)
         a = self.num_agents if shared else 1
-        self.ppo = PPO(dataclasses.replace(config, num_envs=config.num_envs * a,
+        self.ppo = PPO(dataclasses.replace(config, num_envs=config.num_envs * a, shield=False,
                                            total_steps=config.total_steps * a), env, env_params)
 
     def init(self, key: jax.Array) -> MultiRunner:
@@ -137,15 +149,23 @@ class IPPO:
 
     def update(self, runner: MultiRunner, _=None):
         c, env = self.config, self.env
-        zero = zero_stats(self.ppo._num_norms((self.num_agents,)), (self.num_agents,))
+        num_norms = self.ppo._num_norms((self.num_agents,))
+        zero = dict(zero_stats(num_norms, (self.num_agents,)),
+                    violations=jnp.zeros(num_norms, jnp.int32), shield_fallbacks=jnp.int32(0))
 
         def one_step(carry, _):
             runner, stats = carry
             key, action_key, step_key = jax.random.split(runner.key, 3)
             inputs = self._inputs(runner.obs)
             logits = self._head("actor", runner.params, inputs)
-            action = jax.random.categorical(action_key, logits)  # [A, E]
-            log_prob = jnp.take_along_axis(jax.nn.log_softmax(logits), action[..., None],
+            if self.shield is None:
+                action, mask = jax.random.categorical(action_key, logits), ()  # [A, E]
+            else:  # masks computed with the keys the step below uses
+                allowed, fallback = joint_masks(self.shield, step_keys(step_key, c.num_envs),
+                                                runner.env_state, self.env_params)
+                action, mask = choose_joint(logits, allowed, action_key)
+                stats = dict(stats, shield_fallbacks=stats["shield_fallbacks"] + fallback.sum())
+            log_prob = jnp.take_along_axis(masking.log_policy(logits, mask), action[..., None],
                                            -1)[..., 0]
             obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
                 env, step_key, runner.env_state, action.T, self.env_params,
@@ -154,8 +174,10 @@ class IPPO:
             done = terminated | truncated
             # the values come after the scan, in one critic pass (as in PPO.update)
             transition = Transition(inputs, action, log_prob, None, reward.T,
-                                    jnp.broadcast_to(done, action.shape))
+                                    jnp.broadcast_to(done, action.shape), mask=mask)
             stats = add_ended_episodes(stats, info)
+            committed = committed_violations(env, runner.env_state, info, done)
+            stats = dict(stats, violations=stats["violations"] + committed.sum(0))
             runner = runner._replace(env_state=env_state, obs=obs, key=key)
             return (runner, stats), transition
 
@@ -175,6 +197,9 @@ class IPPO:
             "adherence_rate": stats["adherence"] / count,  # joint: the trajectory adheres
             "norm_fulfilled": stats["fulfilled"] / count,
             "norm_violated": stats["violated"] / count,
+            # counts in the update's steps: violations committed (per norm), shield fallbacks
+            "training_violations": stats["violations"],
+            "shield_fallbacks": stats["shield_fallbacks"],
             **losses,  # each [A]
         }
         return runner._replace(update=runner.update + 1), metrics
@@ -186,11 +211,15 @@ class IPPO:
         return self.train_chunk(self.init(key), self.config.num_updates)
 
 
+COUNTS = ("episodes", "training_violations", "shield_fallbacks")
+"""Metrics that are counts: a chunk's row sums its updates' (the rest are means)."""
+
+
 def train_seeds(config: TrainConfig, env, env_params, seeds: int, chunks: int = 10,
                 reset_ratio: int = 1, shared: bool = False
                 ) -> tuple[MultiRunner, dict[str, np.ndarray]]:
     """Every seed at once; metrics ``[chunks, seeds, ...]``: per chunk of updates, the
-    episodes finished and every other metric averaged over the chunk's episodes."""
+    :data:`COUNTS` summed and every other metric averaged over the chunk's episodes."""
     trainer = IPPO(config, env, env_params, reset_ratio, shared)
     keys = jax.random.split(jax.random.key(config.seed), seeds)
     mesh = seed_mesh(seeds)  # the seeds split over the CPU devices, as PPO's are
@@ -199,9 +228,10 @@ def train_seeds(config: TrainConfig, env, env_params, seeds: int, chunks: int = 
     rows: list[dict[str, np.ndarray]] = []
     for _ in range(max(1, config.num_updates // per_chunk)):
         runners, metrics = train_chunk_vmapped(trainer, runners, per_chunk, mesh)
-        # the chunk's updates pooled by episodes, so one update's few episodes do not dominate
+        # the chunk's updates pooled by episodes, so one update's few episodes do not
+        # dominate; counts are summed
         weights = np.asarray(metrics["episodes"])  # [S, U]
-        rows.append({k: weights.sum(1) if k == "episodes" else _pooled(np.asarray(v), weights)
+        rows.append({k: np.asarray(v).sum(1) if k in COUNTS else _pooled(np.asarray(v), weights)
                      for k, v in metrics.items()})
     return runners, {k: np.stack([r[k] for r in rows]) for k in rows[0]}
 

@@ -159,13 +159,7 @@ class PPO:
         reward = _scalar_reward(reward).astype(jnp.float32)
         done = terminated | truncated
         stats = add_ended_episodes(stats, info)
-        before = norm_states(self.env, runner.env_state)
-        if "ns" not in info:  # an environment without norms commits no violation
-            committed = jnp.zeros(done.shape + (0,), jnp.int32)
-        elif before is None:  # a state without norm states: the episode's violations at its end
-            committed = ((info["ns"] == VIOLATED) & done[:, None]).astype(jnp.int32)
-        else:
-            committed = step_costs(before, info["ns"])
+        committed = committed_violations(self.env, runner.env_state, info, done)
         stats = dict(stats, violations=stats["violations"] + committed.sum(0))
         cost, constraint = (), runner.constraint
         if self.cost_weights is not None:
@@ -320,6 +314,17 @@ def info_norms(env, env_params, action_shape: tuple[int, ...] = ()) -> int:
     action = jax.ShapeDtypeStruct(action_shape, jnp.int32)
     info = jax.eval_shape(env.step, key, state, action, env_params)[-1]
     return int(info["ns"].shape[-1]) if "ns" in info else 0
+
+
+def committed_violations(env, states_before, info: dict, done: jax.Array) -> jax.Array:
+    """int32[E, N]: the violations each environment's step committed, per norm (``info`` of
+    the batched step from ``states_before``)."""
+    before = norm_states(env, states_before)
+    if "ns" not in info:  # an environment without norms commits no violation
+        return jnp.zeros(done.shape + (0,), jnp.int32)
+    if before is None:  # a state without norm states: the episode's violations at its end
+        return ((info["ns"] == VIOLATED) & done[:, None]).astype(jnp.int32)
+    return step_costs(before, info["ns"])
 
 
 def zero_stats(num_norms: int, return_shape: tuple[int, ...] = ()) -> dict:
