@@ -100,6 +100,8 @@ class TrainConfig:
     """PPO-Lagrangian: violations allowed per episode, one (total) or one per norm; none: off."""
     lagrangian_lr: float = 0.05
     """Step size of the Lagrange multiplier's update from the episodes' mean cost."""
+    novelty: float = 0.0
+    """Exploration bonus: B / sqrt(n) added to each step's reward, n the trial's visits to its observation's hash (0: off)."""
 
     @property
     def batch_size(self) -> int:
@@ -138,6 +140,8 @@ class TrainConfig:
         if self.recurrent and (self.shield or self.cost_limit):
             raise NormrlError("--shield and --cost-limit train a feed-forward policy; drop "
                               "--recurrent or them")
+        if not (0.0 <= self.novelty < float("inf")):
+            raise NormrlError(f"--novelty must be a finite number ≥ 0, got {self.novelty}")
         if self.recurrent < 0:
             raise NormrlError(f"--recurrent must be 0 (feed-forward) or a number of GRU units, "
                               f"got {self.recurrent}")

@@ -79,6 +79,9 @@ class IPPO:
         if config.recurrent:
             raise NormrlError("--recurrent is for single-agent training; the multi-agent "
                               "trainer (Exp 5) has feed-forward policies only")
+        if config.novelty:
+            raise NormrlError("--novelty is for single-agent training; the multi-agent "
+                              "trainer (Exp 5) pays no exploration bonus")
         if config.cost_limit:
             raise NormrlError("--cost-limit is for single-agent training: the market's costs "
                               "belong to the joint trajectory (equals binds both robots' acts), "

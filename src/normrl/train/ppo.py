@@ -33,7 +33,7 @@ from normrl.envs.base import batch_step_autoreset
 from normrl.envs.log import logged
 from normrl.functional.shield import Shield, norm_states, step_costs, step_keys
 from normrl.semantics.reference import FULFILLED, VIOLATED
-from normrl.train import lagrangian, masking
+from normrl.train import lagrangian, masking, novelty
 from normrl.train.advantages import gae  # noqa: F401 - ippo and ppo_recurrent import it from here
 from normrl.train.config import TrainConfig
 from normrl.train.networks import actor_critic, apply_mlp, init_actor_critic, init_mlp
@@ -52,6 +52,7 @@ class Runner(NamedTuple):
     memory: Any = ()  # float32[E, M]: the memory the next step starts from
     first: Any = ()  # bool[E]: the current observation starts an episode
     constraint: Any = ()  # PPO-Lagrangian (--cost-limit): a lagrangian.Constraint
+    novelty: Any = ()  # --novelty: int32[2 ** novelty.BITS], the trial's visits per hash
 
 
 class Transition(NamedTuple):
@@ -86,6 +87,7 @@ class PPO:
         if c.shield:
             # it steps the logged env, whose state the runner holds; errors name the env given
             self.shield = Shield(self.env, env_params, name=type(env).__name__)
+        self.novelty = novelty.projection(self.env.observation_size) if c.novelty else None
         self.cost_weights = None
         if c.cost_limit:
             weights, limits = lagrangian.cost_weights(c.cost_limit, self._num_norms())
@@ -113,6 +115,8 @@ class PPO:
         params = init_params(net_key)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(
             jax.random.split(env_key, c.num_envs), self.env_params)
+        if self.novelty is not None:
+            policy_state = dict(policy_state, novelty=novelty.init())
         return Runner(params, self.optimizer.init(params), env_state, obs, key,
                       jnp.int32(0), **policy_state)
 
@@ -169,6 +173,10 @@ class PPO:
             constraint = constraint._replace(
                 episode_cost=jnp.where(done[:, None], 0.0, episode_cost))
         runner = runner._replace(env_state=env_state, obs=obs, constraint=constraint)
+        if self.novelty is not None:  # the observation each step reached, before any reset
+            bonus, counts = novelty.update(runner.novelty, self.novelty, info["final_obs"],
+                                           self.config.novelty)
+            reward, runner = reward + bonus, runner._replace(novelty=counts)
         return runner, stats, reward, done, cost
 
     def _shield_mask(self, runner: Runner, stats: dict, key: jax.Array):
