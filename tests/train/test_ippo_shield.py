@@ -117,3 +117,14 @@ def test_too_many_joint_actions_are_refused_in_one_line(walkers, monkeypatch):
         joint_shield(env, params, "TwoWalkers")
     assert MAX_JOINT_ACTIONS >= 8 ** 2  # the market's robots
 
+
+
+def test_normrl_train_points_a_multi_agent_environment_to_independent_ppo(capsys, tmp_path):
+    from normrl.cli import main
+
+    out = tmp_path / "run"
+    assert main(["train", "--env", "Market-v0", "--institution", "market", "--shield",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Market-v0 has 2 agents" in err[0] and "reproduce exp5" in err[0]
+    assert not (out / "config.json").exists()

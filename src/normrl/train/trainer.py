@@ -12,6 +12,7 @@ import dataclasses
 from functools import lru_cache
 
 from normrl.envs.registry import make
+from normrl.errors import NormrlError
 from normrl.train.config import TrainConfig
 
 
@@ -48,6 +49,11 @@ def _trainer(config: TrainConfig):
     from normrl.train.ppo_recurrent import RecurrentPPO
 
     env, env_params = make_env(config)
+    agents = int(getattr(env, "num_agents", 1))
+    if agents > 1:
+        raise NormrlError(f"{config.env} has {agents} agents and normrl train trains one; "
+                          "train several with independent PPO: normrl reproduce exp5, or "
+                          "normrl.train.ippo.train_seeds from Python")
     return (RecurrentPPO if config.recurrent else PPO)(config, env, env_params)
 
 
