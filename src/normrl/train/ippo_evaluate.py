@@ -59,8 +59,9 @@ def _play(trainer, guard, episodes: int, max_steps: int, greedy: bool, params, k
             fallbacks = fallbacks + (fallback & ~done).sum()
         new_obs, new_state, _, terminated, truncated, info = jax.vmap(
             env.step, (0, 0, 0, None))(keys, state, action.T, env_params)
-        keep = lambda new, old: jnp.where(  # noqa: E731 - finished episodes stay frozen
-            done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
+        def keep(new, old):  # finished episodes stay frozen
+            return jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
+
         state = jax.tree.map(keep, new_state, state)
         obs = keep(new_obs, obs)
         length = length + (~done).astype(jnp.int32)
