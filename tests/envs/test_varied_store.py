@@ -90,3 +90,33 @@ def test_riding_items_move_along_their_row():
 def test_shelf_successors_permute_each_row():
     shelves = np.array([[2, 2], [2, 3], [2, 4], [4, 2]])
     np.testing.assert_array_equal(shelf_successors(shelves), [1, 2, 0, 3])
+
+
+def test_a_moved_door_is_where_the_rays_see_it_and_the_only_one_that_opens():
+    from normrl.envs.store.types import OPEN_DOOR
+    from normrl.envs.varied_store.env import door_cells
+
+    env, params = _make(door_rate=1.0)
+    world = _world(env)
+    top = world.layout.fixed["D"]
+    doors = door_cells(world.layout.shape, top)
+    seen = set()
+    for i in range(12):
+        _, state = env.jit_reset(jax.random.key(i), params)
+        seen.add(tuple(np.asarray(state.door).tolist()))
+    assert seen == {tuple(d) for d in doors[1:].tolist()}  # never the top wall
+    _, state = env.jit_reset(KEY, params)
+    door = np.asarray(state.door)
+    inward = np.sign(np.asarray(world.layout.shape) // 2 - door) * (door != np.asarray(
+        world.layout.shape) // 2)
+    heading = [tuple(d) for d in np.asarray(world._dirs).tolist()].index(tuple(-inward))
+    facing = state.replace(pos=jnp.asarray(door + inward, jnp.int32), heading=jnp.int32(heading))
+    hit_code, hit_dist = world.ray_hits(facing)
+    middle = len(hit_code) // 2  # the ray straight ahead
+    assert int(hit_code[middle]) == 2 + world.door_obj and float(hit_dist[middle]) < 0.1
+    opened = _step(env, params, facing, OPEN_DOOR)
+    assert bool(opened.executed[OPEN_DOOR]) and bool(opened.door_open)
+    # in front of the top wall's cell, where the door was, nothing opens and the rays see wall
+    old = state.replace(pos=jnp.asarray(np.asarray(top) + [1, 0], jnp.int32), heading=jnp.int32(0))
+    assert not bool(_step(env, params, old, OPEN_DOOR).executed[OPEN_DOOR])
+    assert int(world.ray_hits(old)[0][middle]) == 1  # OBSTACLE

@@ -147,12 +147,18 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
         """:meth:`cast_rays` of a state, jitted (the viewer draws the rays with it)."""
         return self._ray_hits(state.item_cell, state.pos, state.heading)
 
-    def object_cells(self, state_item_cell: jax.Array) -> jax.Array:
-        return jnp.concatenate([state_item_cell, self._fixed_cells])
+    def door_cell(self, state: StoreState) -> jax.Array:
+        """int32[2]: the door's cell (fixed here; a subclass may move it per episode)."""
+        return self._fixed_cells[1]
+
+    def object_cells(self, state: StoreState) -> jax.Array:
+        """int32[O, 2]: every object's cell (a negative row for a held or absent item)."""
+        return jnp.concatenate([state.item_cell, self._fixed_cells[:1],
+                                self.door_cell(state)[None]])
 
     def relations(self, state: StoreState, params: StoreParams):
         """``(at, near, has)`` bool[O] for Robby in ``state``."""
-        cells = self.object_cells(state.item_cell)
+        cells = self.object_cells(state)
         present = cells[:, 0] >= 0
         distance = chebyshev(cells, state.pos)
         has = jnp.zeros(len(self.domain.objects), bool).at[state.held].set(state.held >= 0,
@@ -179,7 +185,7 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
             free(front), free(back), True, True, True,
             jnp.any(item_in_front) & (state.held < 0),
             chebyshev(state.pos, register) <= params.transfer_range,
-            jnp.all(front == self._fixed_cells[1])])
+            jnp.all(front == self.door_cell(state))])
         done_b = (behavior >= 0) & possible[jnp.maximum(behavior, 0)]
         active = jnp.zeros(len(BEHAVIORS), bool).at[behavior].set(done_b, mode="drop")
 

@@ -32,7 +32,8 @@ def scene(env: LatticeWorld, state: StoreState, extra: tuple[str, ...] = ()) -> 
             boxes.append(((int(cell[0]), int(cell[1])), ITEM_COLOURS[i], objects[i][0].upper()))
     # "$" and a bare door keep the letters for the items (R is rope, D drill)
     boxes.append((env.layout.fixed["R"], REGISTER, "$"))
-    boxes.append((env.layout.fixed["D"], DOOR_OPEN if bool(state.door_open) else DOOR, ""))
+    door = tuple(int(v) for v in np.asarray(env.door_cell(state)))
+    boxes.append((door, DOOR_OPEN if bool(state.door_open) else DOOR, ""))
     held = int(state.held)
     rows = [row.replace("R", ".").replace("D", "#") for row in env.layout.rows]
     return Scene(rows=rows, boxes=boxes, agent=(int(state.pos[0]), int(state.pos[1])),

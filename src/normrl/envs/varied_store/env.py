@@ -18,6 +18,9 @@ Environment card
                    start; it appears after 1 to ``absent_steps`` (100) steps
   riding items     (``move_rate``, 0) every item moves one shelf cell along its row
                    every ``move_every`` (4) steps, wrapping around at the row's end
+  moved door       (``door_rate``, 0) the door is in the middle of the bottom, left or
+                   right wall (one drawn at random) instead of the top one; the wall
+                   cell it leaves is wall
   ===============  ==================================================================
 
   With every rate at 0 it is Store-v0, step for step. The defaults are those the transfer
@@ -32,8 +35,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from normrl.envs.lattice import RAY_LENGTH, RayCaster
 from normrl.envs.store import viewer
 from normrl.envs.store.env import StoreEnv
+from normrl.envs.store.generator import OBSTACLE
 from normrl.envs.store.types import BACKWARD, FORWARD, LEFT, RIGHT, TRANSFER
 from normrl.envs.varied_store.planner import shortest_plan
 from normrl.envs.varied_store.types import VariedParams, VariedState
@@ -56,6 +61,14 @@ def shelf_successors(shelves: np.ndarray) -> np.ndarray:
     return successor
 
 
+def door_cells(shape: tuple[int, int], door: tuple[int, int]) -> np.ndarray:
+    """int32[4, 2]: the door of the layout (in the top wall), then the middle of the bottom,
+    left and right walls (the right one beside the register's row, as is the left)."""
+    height, width = shape
+    return np.array([door, (height - 1, door[1]), (height // 2, 0), (height // 2, width - 1)],
+                    np.int32)
+
+
 class VariedStoreEnv(StoreEnv):
     """Store-v0 with the per-episode variations of the card."""
 
@@ -66,13 +79,32 @@ class VariedStoreEnv(StoreEnv):
         self.name = "StoreVaried"
         self._shelves = jnp.asarray(self.layout.shelves)
         self._successor = jnp.asarray(shelf_successors(self.layout.shelves))
+        self._doors = jnp.asarray(door_cells(self.layout.shape, self.layout.fixed["D"]))
+        # the door is one of the changing cells the rays see: the base shows wall where it was
+        walls = np.asarray(self._base).copy()
+        walls[self.layout.fixed["D"]] = OBSTACLE
+        self._caster = RayCaster(self._rays, RAY_LENGTH, walls)
+        self._door_code = jnp.int32(2 + self.door_obj)
 
     def world_params(self, slow_rate: float = 0.0, handover_rate: float = 0.5,
                      absent_rate: float = 0.0, absent_steps: int = 100,
-                     move_rate: float = 0.0, move_every: int = 4) -> dict:
+                     move_rate: float = 0.0, move_every: int = 4,
+                     door_rate: float = 0.0) -> dict:
         return {"slow_rate": jnp.float32(slow_rate), "handover_rate": jnp.float32(handover_rate),
                 "absent_rate": jnp.float32(absent_rate), "absent_steps": jnp.int32(absent_steps),
-                "move_rate": jnp.float32(move_rate), "move_every": jnp.int32(move_every)}
+                "move_rate": jnp.float32(move_rate), "move_every": jnp.int32(move_every),
+                "door_rate": jnp.float32(door_rate)}
+
+    def door_cell(self, state: VariedState) -> jax.Array:
+        return state.door
+
+    def sensed(self, state: VariedState):
+        cells, codes = super().sensed(state)
+        return (jnp.concatenate([cells, state.door[None]]),
+                jnp.concatenate([codes, self._door_code[None]]))
+
+    def ray_hits(self, state: VariedState):
+        return self._caster.cast(state.pos, state.heading, *self.sensed(state))
 
     def _item_cells(self, shelf, appear, gone, t):
         present = ~gone & (t >= appear)
@@ -87,12 +119,15 @@ class VariedStoreEnv(StoreEnv):
         delay = jax.random.randint(k_delay, (self.num_items,), 1, params.absent_steps + 1)
         appear = jnp.where(absent, delay, 0).astype(jnp.int32)
         gone = jnp.zeros(self.num_items, bool)
+        k_door, k_wall = jax.random.split(jax.random.fold_in(key, 2))
+        moved = jax.random.uniform(k_door) < params.door_rate
+        wall = jnp.where(moved, jax.random.randint(k_wall, (), 1, self._doors.shape[0]), 0)
         return VariedState(
             **{f: getattr(base, f) for f in base.__dataclass_fields__},
             slow=jax.random.uniform(k_slow) < params.slow_rate, busy=jnp.bool_(False),
             handover=jax.random.uniform(k_hand) < params.handover_rate,
             moving=jax.random.uniform(k_move) < params.move_rate,
-            shelf=shelf, appear=appear, gone=gone,
+            shelf=shelf, appear=appear, gone=gone, door=self._doors[wall],
         ).replace(item_cell=self._item_cells(shelf, appear, gone, base.t))
 
     def transition(self, state: VariedState, behavior: jax.Array, params: VariedParams):

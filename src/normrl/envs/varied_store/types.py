@@ -16,6 +16,7 @@ class VariedParams(StoreParams):
     absent_steps: jax.Array  # int32: an absent item appears after 1 to this many steps
     move_rate: jax.Array  # float32: chance that the items ride along their shelf rows
     move_every: jax.Array  # int32: a riding item moves one shelf cell every this many steps
+    door_rate: jax.Array  # float32: chance that the door is in another wall than the top one
 
 
 @chex.dataclass(frozen=True)
@@ -27,3 +28,4 @@ class VariedState(StoreState):
     shelf: jax.Array  # int32[I]: the shelf cell (index) each item is on, or would be on
     appear: jax.Array  # int32[I]: the step from which each item is on its shelf
     gone: jax.Array  # bool[I]: picked
+    door: jax.Array  # int32[2]: this episode's door cell
