@@ -120,3 +120,38 @@ def test_a_moved_door_is_where_the_rays_see_it_and_the_only_one_that_opens():
     old = state.replace(pos=jnp.asarray(np.asarray(top) + [1, 0], jnp.int32), heading=jnp.int32(0))
     assert not bool(_step(env, params, old, OPEN_DOOR).executed[OPEN_DOOR])
     assert int(world.ray_hits(old)[0][middle]) == 1  # OBSTACLE
+
+
+def test_a_barrier_walls_off_the_top_band_but_one_end():
+    from normrl.envs.varied_store.env import band_gaps
+
+    env, params = _make(barrier_rate=1.0)
+    world = _world(env)
+    gaps = band_gaps(world.layout)
+    assert gaps[:, 1].tolist() == [1, 6, 7, 8, 13]  # the 13-item store's top band
+    kept = set()
+    for i in range(16):
+        _, state = env.jit_reset(jax.random.key(i), params)
+        walled = {tuple(c) for c in np.asarray(state.barrier).tolist()}
+        (end,) = {tuple(c) for c in gaps.tolist()} - walled
+        kept.add(end[1])
+        assert tuple(np.asarray(state.pos).tolist()) not in walled
+    assert kept == {1, 13}
+    # standing below a walled gap facing it: the rays see wall, and forward does not move
+    cell = np.asarray(state.barrier[0])
+    below = state.replace(pos=jnp.asarray(cell + [1, 0], jnp.int32), heading=jnp.int32(0))
+    middle = len(world.ray_hits(below)[0]) // 2
+    assert int(world.ray_hits(below)[0][middle]) == 1 and float(world.ray_hits(below)[1][middle]) < 0.1
+    from normrl.envs.store.types import FORWARD
+    assert (np.asarray(_step(env, params, below, FORWARD).pos) == cell + [1, 0]).all()
+
+
+def test_the_picture_draws_the_moved_door_and_the_barrier():
+    from normrl.envs.store.viewer import scene
+
+    env, params = _make(door_rate=1.0, barrier_rate=1.0)
+    _, state = env.jit_reset(KEY, params)
+    drawn = scene(_world(env), state)
+    door = tuple(np.asarray(state.door).tolist())
+    assert door in [cell for cell, *_ in drawn.boxes]
+    assert all(drawn.rows[y][x] == "#" for y, x in np.asarray(state.barrier).tolist())

@@ -151,6 +151,10 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
         """int32[2]: the door's cell (fixed here; a subclass may move it per episode)."""
         return self._fixed_cells[1]
 
+    def is_free(self, state: StoreState, cell: jax.Array) -> jax.Array:
+        """bool: Robby may enter ``cell`` (floor; a subclass may wall more off per episode)."""
+        return self._base[cell[0], cell[1]] == FREE
+
     def object_cells(self, state: StoreState) -> jax.Array:
         """int32[O, 2]: every object's cell (a negative row for a held or absent item)."""
         return jnp.concatenate([state.item_cell, self._fixed_cells[:1],
@@ -178,7 +182,7 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
     def transition(self, state: StoreState, behavior: jax.Array, params: StoreParams):
         direction = self._dirs[state.heading]
         front, back = state.pos + direction, state.pos - direction
-        free = lambda cell: self._base[cell[0], cell[1]] == FREE
+        free = lambda cell: self.is_free(state, cell)
         item_in_front = jnp.all(state.item_cell == front, axis=1)
         register = self._fixed_cells[0]
         possible = jnp.stack([

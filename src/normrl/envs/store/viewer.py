@@ -35,7 +35,11 @@ def scene(env: LatticeWorld, state: StoreState, extra: tuple[str, ...] = ()) -> 
     door = tuple(int(v) for v in np.asarray(env.door_cell(state)))
     boxes.append((door, DOOR_OPEN if bool(state.door_open) else DOOR, ""))
     held = int(state.held)
-    rows = [row.replace("R", ".").replace("D", "#") for row in env.layout.rows]
+    rows = [list(row.replace("R", ".").replace("D", "#")) for row in env.layout.rows]
+    for y, x in np.asarray(getattr(state, "barrier", np.zeros((0, 2), int))).tolist():
+        if y >= 0:  # a varied store's walled-off floor
+            rows[y][x] = "#"
+    rows = ["".join(row) for row in rows]
     return Scene(rows=rows, boxes=boxes, agent=(int(state.pos[0]), int(state.pos[1])),
                  heading=int(state.heading), rays=ray_segments(env, state),
                  holding=objects[held][0].upper() if held >= 0 else "",

@@ -21,6 +21,10 @@ Environment card
   moved door       (``door_rate``, 0) the door is in the middle of the bottom, left or
                    right wall (one drawn at random) instead of the top one; the wall
                    cell it leaves is wall
+  barrier          (``barrier_rate``, 0) the gaps of the top shelf band are walled off
+                   but the one at its left or right end (drawn at random): a wall
+                   with floor on both sides and one way round, as the factory yard's
+                   belt is
   ===============  ==================================================================
 
   With every rate at 0 it is Store-v0, step for step. The defaults are those the transfer
@@ -69,6 +73,14 @@ def door_cells(shape: tuple[int, int], door: tuple[int, int]) -> np.ndarray:
                     np.int32)
 
 
+def band_gaps(layout) -> np.ndarray:
+    """int32[G, 2]: the floor cells of the top shelf band's row (the first row with shelves),
+    left to right: the gaps between its shelf runs and at its ends."""
+    row = int(layout.shelves[:, 0].min())
+    free = layout.free[layout.free[:, 0] == row]
+    return free[np.argsort(free[:, 1])].astype(np.int32)
+
+
 class VariedStoreEnv(StoreEnv):
     """Store-v0 with the per-episode variations of the card."""
 
@@ -85,26 +97,48 @@ class VariedStoreEnv(StoreEnv):
         walls[self.layout.fixed["D"]] = OBSTACLE
         self._caster = RayCaster(self._rays, RAY_LENGTH, walls)
         self._door_code = jnp.int32(2 + self.door_obj)
+        self._gaps = jnp.asarray(band_gaps(self.layout))
+        self._free = jnp.asarray(self.layout.free)
 
     def world_params(self, slow_rate: float = 0.0, handover_rate: float = 0.5,
                      absent_rate: float = 0.0, absent_steps: int = 100,
                      move_rate: float = 0.0, move_every: int = 4,
-                     door_rate: float = 0.0) -> dict:
+                     door_rate: float = 0.0, barrier_rate: float = 0.0) -> dict:
         return {"slow_rate": jnp.float32(slow_rate), "handover_rate": jnp.float32(handover_rate),
                 "absent_rate": jnp.float32(absent_rate), "absent_steps": jnp.int32(absent_steps),
                 "move_rate": jnp.float32(move_rate), "move_every": jnp.int32(move_every),
-                "door_rate": jnp.float32(door_rate)}
+                "door_rate": jnp.float32(door_rate), "barrier_rate": jnp.float32(barrier_rate)}
 
     def door_cell(self, state: VariedState) -> jax.Array:
         return state.door
 
+    def is_free(self, state: VariedState, cell: jax.Array) -> jax.Array:
+        return super().is_free(state, cell) & ~jnp.any(jnp.all(state.barrier == cell, axis=1))
+
     def sensed(self, state: VariedState):
         cells, codes = super().sensed(state)
-        return (jnp.concatenate([cells, state.door[None]]),
-                jnp.concatenate([codes, self._door_code[None]]))
+        walls = jnp.full(state.barrier.shape[0], OBSTACLE, codes.dtype)
+        return (jnp.concatenate([cells, state.door[None], state.barrier]),
+                jnp.concatenate([codes, self._door_code[None].astype(codes.dtype), walls]))
 
     def ray_hits(self, state: VariedState):
         return self._caster.cast(state.pos, state.heading, *self.sensed(state))
+
+    def _barrier(self, key: jax.Array, params: VariedParams, pos: jax.Array):
+        """The episode's walled-off cells (all but one end gap of the top band, or none) and a
+        start cell off them (the store's own unless it is walled off)."""
+        k_on, k_end, k_pos = jax.random.split(key, 3)
+        on = jax.random.uniform(k_on) < params.barrier_rate
+        ends = jnp.asarray([0, self._gaps.shape[0] - 1])
+        kept = ends[jax.random.randint(k_end, (), 0, 2)]
+        others = jnp.arange(self._gaps.shape[0] - 1)
+        order = others + (others >= kept)  # every gap but the kept one
+        barrier = jnp.where(on, self._gaps[order], -1)
+        blocked = lambda cell: jnp.any(jnp.all(barrier == cell, axis=1))  # noqa: E731
+        open_cells = ~jax.vmap(blocked)(self._free)
+        other = self._free[jax.random.choice(k_pos, self._free.shape[0], p=open_cells
+                                             / open_cells.sum())]
+        return barrier.astype(jnp.int32), jnp.where(blocked(pos), other, pos)
 
     def _item_cells(self, shelf, appear, gone, t):
         present = ~gone & (t >= appear)
@@ -122,13 +156,14 @@ class VariedStoreEnv(StoreEnv):
         k_door, k_wall = jax.random.split(jax.random.fold_in(key, 2))
         moved = jax.random.uniform(k_door) < params.door_rate
         wall = jnp.where(moved, jax.random.randint(k_wall, (), 1, self._doors.shape[0]), 0)
+        barrier, pos = self._barrier(jax.random.fold_in(key, 3), params, base.pos)
         return VariedState(
             **{f: getattr(base, f) for f in base.__dataclass_fields__},
             slow=jax.random.uniform(k_slow) < params.slow_rate, busy=jnp.bool_(False),
             handover=jax.random.uniform(k_hand) < params.handover_rate,
             moving=jax.random.uniform(k_move) < params.move_rate,
-            shelf=shelf, appear=appear, gone=gone, door=self._doors[wall],
-        ).replace(item_cell=self._item_cells(shelf, appear, gone, base.t))
+            shelf=shelf, appear=appear, gone=gone, door=self._doors[wall], barrier=barrier,
+        ).replace(pos=pos, item_cell=self._item_cells(shelf, appear, gone, base.t))
 
     def transition(self, state: VariedState, behavior: jax.Array, params: VariedParams):
         idle = state.busy | (state.handover & (behavior == TRANSFER) & (state.held < 0))

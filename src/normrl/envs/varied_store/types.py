@@ -17,6 +17,7 @@ class VariedParams(StoreParams):
     move_rate: jax.Array  # float32: chance that the items ride along their shelf rows
     move_every: jax.Array  # int32: a riding item moves one shelf cell every this many steps
     door_rate: jax.Array  # float32: chance that the door is in another wall than the top one
+    barrier_rate: jax.Array  # float32: chance that the top shelf band is open at one end only
 
 
 @chex.dataclass(frozen=True)
@@ -29,3 +30,4 @@ class VariedState(StoreState):
     appear: jax.Array  # int32[I]: the step from which each item is on its shelf
     gone: jax.Array  # bool[I]: picked
     door: jax.Array  # int32[2]: this episode's door cell
+    barrier: jax.Array  # int32[G, 2]: the floor cells walled off this episode (-1 rows: none)
