@@ -108,3 +108,36 @@ def test_evaluate_through_the_shield_commits_no_violation_the_policy_alone_does(
     shielded = evaluate_trials(source, episodes=16, plan=0, shield=True)  # every trial at once
     assert len(shielded.trials) == 2
     assert all(rate == 0.0 for t in shielded.trials for rate in t.norm_violation_rate)
+
+
+def test_a_fine_tuned_run_evaluates_as_its_source_before_it_learns(source, tmp_path):
+    """``--init-from`` into the factory yard with a zero learning rate: the fine-tuned
+    checkpoint's evaluation (every trial, sampled actions) equals the source's zero-shot one
+    in the yard, episode keys and all. Whatever fine-tuning changes after this, it starts
+    from the source's policy, grounding and evaluation."""
+    from normrl.experiments.evaluation import evaluate_trials
+
+    yard = dict(env="FactoryYard-v0", institution="store-basic")
+    run_training(tiny(tmp_path / "b2", **yard, lr=0.0, init_from=str(source)), progress=False)
+    fine = evaluate_trials(tmp_path / "b2" / "checkpoint.npz", episodes=16, plan=0)
+    zero_shot = evaluate_trials(source, episodes=16, plan=0, **yard)
+    assert (fine.env, fine.goods) == (zero_shot.env, zero_shot.goods) == ("FactoryYard-v0", [])
+    assert fine.trials == zero_shot.trials
+
+
+def test_fine_tuning_improves_a_weak_source_in_a_toy_world(tmp_path):
+    """The corridor of the tests (a module:factory): a source trained 2 updates (adherent in
+    a few of its episodes), fine-tuned 60 more with ``--init-from``, adheres in most."""
+    from normrl.experiments.evaluation import evaluate_trials
+
+    corridor = dict(env="tests.corridor:make_corridor", reward="stop_after_violation",
+                    max_steps=20, num_envs=16, num_steps=16, minibatch_size=128, hidden=(16,),
+                    lr=3e-3, anneal_lr=False, seeds=2)
+    run_training(tiny(tmp_path / "weak", **corridor, total_steps=2 * 256), progress=False)
+    weak = tmp_path / "weak" / "checkpoint.npz"
+    run_training(tiny(tmp_path / "tuned", **corridor, total_steps=60 * 256,
+                      log_every=10, init_from=str(weak)), progress=False)
+    before = evaluate_trials(weak, episodes=64, plan=0)
+    after = evaluate_trials(tmp_path / "tuned" / "checkpoint.npz", episodes=64, plan=0)
+    for was, now in zip(before.trials, after.trials):
+        assert now.adherence_rate > was.adherence_rate + 0.5, (before, after)
