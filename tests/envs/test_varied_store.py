@@ -155,3 +155,21 @@ def test_the_picture_draws_the_moved_door_and_the_barrier():
     door = tuple(np.asarray(state.door).tolist())
     assert door in [cell for cell, *_ in drawn.boxes]
     assert all(drawn.rows[y][x] == "#" for y, x in np.asarray(state.barrier).tolist())
+
+
+def test_a_restocked_item_is_back_on_its_shelf_and_can_be_picked_again():
+    from normrl.envs.store.types import PICK
+
+    env, params = _make(restock_rate=1.0, handover_rate=1.0)
+    _, state = env.jit_reset(KEY, params)
+    cell = np.asarray(state.item_cell[0])
+    facing = state.replace(pos=jnp.asarray(cell - [1, 0], jnp.int32), heading=jnp.int32(4))
+    picked = _step(env, params, facing, PICK)
+    assert int(picked.held) == 0 and (np.asarray(picked.item_cell[0]) == -1).all()
+    for _ in range(9):
+        picked = _step(env, params, picked, WAIT)
+    assert (np.asarray(picked.item_cell[0]) == -1).all()
+    back = _step(env, params, picked, WAIT)  # restock_steps (10) after the pick
+    assert (np.asarray(back.item_cell[0]) == cell).all()
+    again = _step(env, params, back.replace(held=jnp.int32(-1)), PICK)  # hands empty again
+    assert int(again.held) == 0 and (np.asarray(again.item_cell[0]) == -1).all()

@@ -25,6 +25,10 @@ Environment card
                    but the one at its left or right end (drawn at random): a wall
                    with floor on both sides and one way round, as the factory yard's
                    belt is
+  restocked items  (``restock_rate``, 0) a picked item is back on its shelf
+                   ``restock_steps`` (10) steps later, so the Goods can be picked again
+                   (after paying, with empty hands), as the yard's belt brings more boxes
+                   of a kind
   ===============  ==================================================================
 
   With every rate at 0 it is Store-v0, step for step. The defaults are those the transfer
@@ -103,11 +107,14 @@ class VariedStoreEnv(StoreEnv):
     def world_params(self, slow_rate: float = 0.0, handover_rate: float = 0.5,
                      absent_rate: float = 0.0, absent_steps: int = 100,
                      move_rate: float = 0.0, move_every: int = 4,
-                     door_rate: float = 0.0, barrier_rate: float = 0.0) -> dict:
+                     door_rate: float = 0.0, barrier_rate: float = 0.0,
+                     restock_rate: float = 0.0, restock_steps: int = 10) -> dict:
         return {"slow_rate": jnp.float32(slow_rate), "handover_rate": jnp.float32(handover_rate),
                 "absent_rate": jnp.float32(absent_rate), "absent_steps": jnp.int32(absent_steps),
                 "move_rate": jnp.float32(move_rate), "move_every": jnp.int32(move_every),
-                "door_rate": jnp.float32(door_rate), "barrier_rate": jnp.float32(barrier_rate)}
+                "door_rate": jnp.float32(door_rate), "barrier_rate": jnp.float32(barrier_rate),
+                "restock_rate": jnp.float32(restock_rate),
+                "restock_steps": jnp.int32(restock_steps)}
 
     def door_cell(self, state: VariedState) -> jax.Array:
         return state.door
@@ -163,6 +170,7 @@ class VariedStoreEnv(StoreEnv):
             handover=jax.random.uniform(k_hand) < params.handover_rate,
             moving=jax.random.uniform(k_move) < params.move_rate,
             shelf=shelf, appear=appear, gone=gone, door=self._doors[wall], barrier=barrier,
+            restock=jax.random.uniform(jax.random.fold_in(key, 4)) < params.restock_rate,
         ).replace(pos=pos, item_cell=self._item_cells(shelf, appear, gone, base.t))
 
     def transition(self, state: VariedState, behavior: jax.Array, params: VariedParams):
@@ -170,14 +178,16 @@ class VariedStoreEnv(StoreEnv):
         nxt, frame = super().transition(state, jnp.where(idle, -1, behavior), params)
         active = frame["active"][0]
         picked_now = (state.item_cell[:, 0] >= 0) & (nxt.item_cell[:, 0] < 0)
-        gone = state.gone | picked_now
+        gone = state.gone | (picked_now & ~state.restock)
+        appear = jnp.where(picked_now & state.restock, nxt.t + params.restock_steps,
+                           state.appear).astype(jnp.int32)
         ride = state.moving & (nxt.t % params.move_every == 0)
         shelf = jnp.where(ride, self._successor[state.shelf], state.shelf)
         moved = active[FORWARD] | active[BACKWARD] | active[LEFT] | active[RIGHT]
         nxt = nxt.replace(
             held=jnp.where(state.handover & active[TRANSFER], -1, nxt.held).astype(jnp.int32),
-            busy=state.slow & moved, shelf=shelf, gone=gone,
-            item_cell=self._item_cells(shelf, state.appear, gone, nxt.t))
+            busy=state.slow & moved, shelf=shelf, gone=gone, appear=appear,
+            item_cell=self._item_cells(shelf, appear, gone, nxt.t))
         at, near, has = self.relations(nxt, params)
         return nxt, self.one_agent_frame(active, frame["used"][0], at, has, near)
 

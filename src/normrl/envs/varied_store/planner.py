@@ -14,7 +14,8 @@ from normrl.functional.core import NormEnv, NormParams, NormState
 def varied_key(states: NormState) -> np.ndarray:
     summaries = jax.tree_util.tree_leaves((states.monitor.summaries, states.carry))
     return leaves_key(states.pos, states.heading, states.held, states.item_cell,
-                      states.door_open, states.busy, states.gone, states.t, *summaries)
+                      states.door_open, states.busy, states.gone, states.appear, states.t,
+                      *summaries)
 
 
 def shortest_plan(env: NormEnv, params: NormParams, state: NormState) -> Plan:

@@ -18,6 +18,8 @@ class VariedParams(StoreParams):
     move_every: jax.Array  # int32: a riding item moves one shelf cell every this many steps
     door_rate: jax.Array  # float32: chance that the door is in another wall than the top one
     barrier_rate: jax.Array  # float32: chance that the top shelf band is open at one end only
+    restock_rate: jax.Array  # float32: chance that a picked item is put back on its shelf
+    restock_steps: jax.Array  # int32: a picked item is back this many steps after the pick
 
 
 @chex.dataclass(frozen=True)
@@ -28,6 +30,7 @@ class VariedState(StoreState):
     moving: jax.Array  # bool: this episode's items ride along their shelf rows
     shelf: jax.Array  # int32[I]: the shelf cell (index) each item is on, or would be on
     appear: jax.Array  # int32[I]: the step from which each item is on its shelf
-    gone: jax.Array  # bool[I]: picked
+    gone: jax.Array  # bool[I]: picked (and not restocked)
+    restock: jax.Array  # bool: this episode's picked items come back to their shelves
     door: jax.Array  # int32[2]: this episode's door cell
     barrier: jax.Array  # int32[G, 2]: the floor cells walled off this episode (-1 rows: none)
