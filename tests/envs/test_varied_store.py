@@ -173,3 +173,15 @@ def test_a_restocked_item_is_back_on_its_shelf_and_can_be_picked_again():
     assert (np.asarray(back.item_cell[0]) == cell).all()
     again = _step(env, params, back.replace(held=jnp.int32(-1)), PICK)  # hands empty again
     assert int(again.held) == 0 and (np.asarray(again.item_cell[0]) == -1).all()
+
+
+def test_the_exit_store_moves_the_door_and_restocks_in_half_the_episodes():
+    from normrl.envs.varied_store.env import RATES
+
+    _, params = make("StoreVariedExit-v0")
+    _, plain = make("StoreVaried-v0")
+    changed = {"door_rate": 0.5, "restock_rate": 0.5}
+    for name, default in RATES.items():
+        assert float(getattr(params, name)) == changed.get(name, default)
+        assert float(getattr(plain, name)) == default
+    assert float(make("StoreVariedExit-v0", door_rate=0.0)[1].door_rate) == 0.0

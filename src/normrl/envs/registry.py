@@ -9,8 +9,11 @@ with the institution and grounding asked for. :func:`register` adds an id.
 ``Store3-v0``             the simplified store with 3 items (paper Experiment 1)
 ``FactoryYard-v0``        Forky in the factory yard (paper Experiment 3 B)
 ``StoreVaried-v0``        Store-v0 with per-episode variations (slow moves, payment
-                          that hands the item over, absent and riding items), for
-                          sources that must transfer to other domains
+                          that hands the item over, absent, riding and restocked items,
+                          a moved door, a walled shelf band), for sources that must
+                          transfer to other domains
+``StoreVariedExit-v0``    StoreVaried-v0 whose door moves and whose items are restocked
+                          in half the episodes each (the 5-norm transfer source's)
 ``Market-v0``             Robby the buyer and Kobby the seller (paper Experiment 5; two
                           agents: PettingZoo, ``normrl.adapters.pettingzoo``)
 ========================  ==========================================================
@@ -94,13 +97,16 @@ def _factory_yard(institution, items, view, observe_at, extras=()):  # viewer: t
     return FactoryYardEnv(institution, view=view, observe_at=observe_at)
 
 
-def _varied_store(institution, items, view, observe_at, extras=()):
-    # lazy: keeps import normrl.envs free of JAX
-    from normrl.envs.varied_store.env import VariedStoreEnv
+def _varied_store(name: str, **defaults: float):
+    def world(institution, items, view, observe_at, extras=()):  # viewer: the main
+        # lazy: keeps import normrl.envs free of JAX
+        from normrl.envs.varied_store.env import VariedStoreEnv
 
-    if items not in (None, 13):
-        raise ValueError("StoreVaried-v0 has 13 items")
-    return VariedStoreEnv(institution, view=view, observe_at=observe_at)
+        if items not in (None, 13):
+            raise ValueError(f"{name} has 13 items")
+        return VariedStoreEnv(institution, view=view, observe_at=observe_at,
+                              defaults=defaults)
+    return world
 
 
 def _market(institution, items, view, observe_at, extras=()):
@@ -115,7 +121,10 @@ REGISTRY: dict[str, EnvEntry] = {
     "Store-v0": EnvEntry(_store(None)),
     "Store3-v0": EnvEntry(_store(3)),
     "FactoryYard-v0": EnvEntry(_factory_yard),
-    "StoreVaried-v0": EnvEntry(_varied_store),
+    "StoreVaried-v0": EnvEntry(_varied_store("StoreVaried-v0")),
+    # the 5-norm transfer source's store: the way out after paying varies too
+    "StoreVariedExit-v0": EnvEntry(_varied_store("StoreVariedExit-v0", door_rate=0.5,
+                                                 restock_rate=0.5)),
     "Market-v0": EnvEntry(_market, "market", multi_agent=True),
 }
 ENV_IDS = tuple(k for k, e in REGISTRY.items() if not e.multi_agent)

@@ -122,7 +122,9 @@ _NOT_PAPER = Finding("not in the paper", None)
 # Goods drawn from 9 items, and `near` at radius 1, so that the robot sees when it may pay
 _SOURCE: tuple[tuple[str, Any], ...] = (("near_radius", 1),)
 # the 5-norm store learns slowly at the fast preset; Exp 4's more gradient steps per sample
-# and step penalty (notes/exp4-adherence.md) with the fast preset's network
+# and step penalty (notes/exp4-adherence.md) with the fast preset's network. Its store
+# (StoreVariedExit-v0) also moves the door and restocks picked items in half the episodes:
+# after paying, the way out is not always up, and the Goods may be there to pick again
 _SOURCE_5: tuple[tuple[str, Any], ...] = _SOURCE + (
     ("num_envs", 64), ("minibatch_size", 256), ("entropy", 5e-3), ("step_penalty", 2e-3))
 # the wide configuration of Exp 4 B abstract (notes/exp4-adherence.md)
@@ -133,7 +135,7 @@ _TARGET_SETTINGS: tuple[Setting, ...] = (
     Training("transfer-source", "transfer", "stores only, 3 norms", "StoreVaried-v0",
              "store-basic", "abstract", "restart_after_violation", _NOT_PAPER,
              goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE),
-    Training("transfer-source-5", "transfer", "stores only, 5 norms", "StoreVaried-v0",
+    Training("transfer-source-5", "transfer", "stores only, 5 norms", "StoreVariedExit-v0",
              "store", "abstract", "restart_after_violation", _NOT_PAPER,
              goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE_5),
     ZeroShot("transfer-yard", "transfer", "factory yard, 3 norms, zero-shot", "transfer-source",
@@ -227,8 +229,9 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                 "transfer-yard-b2"), ("transfer-source", "transfer-source-5",
                                       "transfer-yard-b2"),
                "Policies trained only in stores where half the episodes' payments hand the "
-               "item over (StoreVaried-v0), with near at radius 1 and Goods drawn from 9 "
-               "items, evaluated zero-shot in "
+               "item over (StoreVaried-v0; for 5 norms StoreVariedExit-v0, whose door also "
+               "moves and whose items are restocked), with near at radius 1 and Goods drawn "
+               "from 9 items, evaluated zero-shot in "
                "FactoryYard-v0 (Goods = box1) with 3 and 5 norms, and fine-tuned there for "
                "200k steps (3 norms).",
                "not in the paper; the aim: at least 80% adherence zero-shot in every trial, "

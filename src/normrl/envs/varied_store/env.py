@@ -39,6 +39,9 @@ Environment card
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from types import MappingProxyType
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -69,6 +72,13 @@ def shelf_successors(shelves: np.ndarray) -> np.ndarray:
     return successor
 
 
+# each variation's default (a float rate or an int step count): only the handover varies
+RATES: dict[str, float | int] = {
+    "slow_rate": 0.0, "handover_rate": 0.5, "absent_rate": 0.0, "absent_steps": 100,
+    "move_rate": 0.0, "move_every": 4, "door_rate": 0.0, "barrier_rate": 0.0,
+    "restock_rate": 0.0, "restock_steps": 10}
+
+
 def door_cells(shape: tuple[int, int], door: tuple[int, int]) -> np.ndarray:
     """int32[4, 2]: the door of the layout (in the top wall), then the middle of the bottom,
     left and right walls (the right one beside the register's row, as is the left)."""
@@ -90,9 +100,12 @@ class VariedStoreEnv(StoreEnv):
 
     PARAMS = VariedParams
 
-    def __init__(self, institution: Institution, view="standard", observe_at: bool = False):
+    def __init__(self, institution: Institution, view="standard", observe_at: bool = False,
+                 defaults: Mapping[str, float] = MappingProxyType({})):
         super().__init__(institution, num_items=13, view=view, observe_at=observe_at)
         self.name = "StoreVaried"
+        self.defaults = dict(defaults)
+        self.world_params(**self.defaults)  # an unknown name fails here, not at make_params
         self._shelves = jnp.asarray(self.layout.shelves)
         self._successor = jnp.asarray(shelf_successors(self.layout.shelves))
         self._doors = jnp.asarray(door_cells(self.layout.shape, self.layout.fixed["D"]))
@@ -104,17 +117,16 @@ class VariedStoreEnv(StoreEnv):
         self._gaps = jnp.asarray(band_gaps(self.layout))
         self._free = jnp.asarray(self.layout.free)
 
-    def world_params(self, slow_rate: float = 0.0, handover_rate: float = 0.5,
-                     absent_rate: float = 0.0, absent_steps: int = 100,
-                     move_rate: float = 0.0, move_every: int = 4,
-                     door_rate: float = 0.0, barrier_rate: float = 0.0,
-                     restock_rate: float = 0.0, restock_steps: int = 10) -> dict:
-        return {"slow_rate": jnp.float32(slow_rate), "handover_rate": jnp.float32(handover_rate),
-                "absent_rate": jnp.float32(absent_rate), "absent_steps": jnp.int32(absent_steps),
-                "move_rate": jnp.float32(move_rate), "move_every": jnp.int32(move_every),
-                "door_rate": jnp.float32(door_rate), "barrier_rate": jnp.float32(barrier_rate),
-                "restock_rate": jnp.float32(restock_rate),
-                "restock_steps": jnp.int32(restock_steps)}
+    def world_params(self, **rates: float) -> dict:
+        """The variations' params: ``rates`` over this store's defaults (:data:`RATES` with
+        the ``defaults`` it was built with)."""
+        unknown = sorted(set(rates) - set(RATES))
+        if unknown:
+            raise TypeError(f"StoreVaried has no parameter '{unknown[0]}'; it takes "
+                            f"{', '.join(RATES)}")
+        values = {**RATES, **self.defaults, **rates}
+        return {name: (jnp.int32 if isinstance(RATES[name], int) else jnp.float32)(value)
+                for name, value in values.items()}
 
     def door_cell(self, state: VariedState) -> jax.Array:
         return state.door
