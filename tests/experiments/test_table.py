@@ -62,7 +62,7 @@ def test_the_transfer_settings_train_in_stores_only():
     sources = [BY_NAME["transfer-source"], BY_NAME["transfer-source-5"]]
     assert all(s.env.startswith("Store") and s.preset == "fast" for s in sources)
     assert [s.institution for s in sources] == ["store-basic", "store"]
-    assert all(s.budget(None) == 1_000_000 for s in sources)
+    assert [s.budget(None) for s in sources] == [1_000_000, 2_000_000]
     yard, yard5 = BY_NAME["transfer-yard"], BY_NAME["transfer-yard-5"]
     assert (yard.source, yard.institution) == ("transfer-source", "store-basic")
     assert (yard5.source, yard5.institution) == ("transfer-source-5", "store")

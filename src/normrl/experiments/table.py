@@ -110,6 +110,7 @@ def _store(name: str, experiment: str, label: str, view: View, reward: Reward, p
 # -- beyond the paper: transfer to the factory yard, and Exp 4 B abstract near the best
 # possible length. Their own presets and budgets, so the paper's settings stay as they are.
 TRANSFER_STEPS = 1_000_000
+TRANSFER_STEPS_5 = 2_000_000  # its varied store is learned by 1 of 3 trials in 1M, 3 of 3 in 2M
 SHORT_STEPS = 2_000_000
 LENGTH_BOUNDS = {"exp4-B-abstract-short": 1.244}
 """Exact lower bound on the mean length / optimum of any adherent policy of the setting's
@@ -137,7 +138,7 @@ _TARGET_SETTINGS: tuple[Setting, ...] = (
              goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE),
     Training("transfer-source-5", "transfer", "stores only, 5 norms", "StoreVariedExit-v0",
              "store", "abstract", "restart_after_violation", _NOT_PAPER,
-             goods=SEEN_ITEMS, steps=TRANSFER_STEPS, preset="fast", config=_SOURCE_5),
+             goods=SEEN_ITEMS, steps=TRANSFER_STEPS_5, preset="fast", config=_SOURCE_5),
     ZeroShot("transfer-yard", "transfer", "factory yard, 3 norms, zero-shot", "transfer-source",
              "FactoryYard-v0", "store-basic", _NOT_PAPER),
     ZeroShot("transfer-yard-5", "transfer", "factory yard, 5 norms, zero-shot",
