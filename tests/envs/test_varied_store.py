@@ -90,3 +90,98 @@ def test_riding_items_move_along_their_row():
 def test_shelf_successors_permute_each_row():
     shelves = np.array([[2, 2], [2, 3], [2, 4], [4, 2]])
     np.testing.assert_array_equal(shelf_successors(shelves), [1, 2, 0, 3])
+
+
+def test_a_moved_door_is_where_the_rays_see_it_and_the_only_one_that_opens():
+    from normrl.envs.store.types import OPEN_DOOR
+    from normrl.envs.varied_store.env import door_cells
+
+    env, params = _make(door_rate=1.0)
+    world = _world(env)
+    top = world.layout.fixed["D"]
+    doors = door_cells(world.layout.shape, top)
+    seen = set()
+    for i in range(12):
+        _, state = env.jit_reset(jax.random.key(i), params)
+        seen.add(tuple(np.asarray(state.door).tolist()))
+    assert seen == {tuple(d) for d in doors[1:].tolist()}  # never the top wall
+    _, state = env.jit_reset(KEY, params)
+    door = np.asarray(state.door)
+    inward = np.sign(np.asarray(world.layout.shape) // 2 - door) * (door != np.asarray(
+        world.layout.shape) // 2)
+    heading = [tuple(d) for d in np.asarray(world._dirs).tolist()].index(tuple(-inward))
+    facing = state.replace(pos=jnp.asarray(door + inward, jnp.int32), heading=jnp.int32(heading))
+    hit_code, hit_dist = world.ray_hits(facing)
+    middle = len(hit_code) // 2  # the ray straight ahead
+    assert int(hit_code[middle]) == 2 + world.door_obj and float(hit_dist[middle]) < 0.1
+    opened = _step(env, params, facing, OPEN_DOOR)
+    assert bool(opened.executed[OPEN_DOOR]) and bool(opened.door_open)
+    # in front of the top wall's cell, where the door was, nothing opens and the rays see wall
+    old = state.replace(pos=jnp.asarray(np.asarray(top) + [1, 0], jnp.int32), heading=jnp.int32(0))
+    assert not bool(_step(env, params, old, OPEN_DOOR).executed[OPEN_DOOR])
+    assert int(world.ray_hits(old)[0][middle]) == 1  # OBSTACLE
+
+
+def test_a_barrier_walls_off_the_top_band_but_one_end():
+    from normrl.envs.varied_store.env import band_gaps
+
+    env, params = _make(barrier_rate=1.0)
+    world = _world(env)
+    gaps = band_gaps(world.layout)
+    assert gaps[:, 1].tolist() == [1, 6, 7, 8, 13]  # the 13-item store's top band
+    kept = set()
+    for i in range(16):
+        _, state = env.jit_reset(jax.random.key(i), params)
+        walled = {tuple(c) for c in np.asarray(state.barrier).tolist()}
+        (end,) = {tuple(c) for c in gaps.tolist()} - walled
+        kept.add(end[1])
+        assert tuple(np.asarray(state.pos).tolist()) not in walled
+    assert kept == {1, 13}
+    # standing below a walled gap facing it: the rays see wall, and forward does not move
+    cell = np.asarray(state.barrier[0])
+    below = state.replace(pos=jnp.asarray(cell + [1, 0], jnp.int32), heading=jnp.int32(0))
+    middle = len(world.ray_hits(below)[0]) // 2
+    assert int(world.ray_hits(below)[0][middle]) == 1 and float(world.ray_hits(below)[1][middle]) < 0.1
+    from normrl.envs.store.types import FORWARD
+    assert (np.asarray(_step(env, params, below, FORWARD).pos) == cell + [1, 0]).all()
+
+
+def test_the_picture_draws_the_moved_door_and_the_barrier():
+    from normrl.envs.store.viewer import scene
+
+    env, params = _make(door_rate=1.0, barrier_rate=1.0)
+    _, state = env.jit_reset(KEY, params)
+    drawn = scene(_world(env), state)
+    door = tuple(np.asarray(state.door).tolist())
+    assert door in [cell for cell, *_ in drawn.boxes]
+    assert all(drawn.rows[y][x] == "#" for y, x in np.asarray(state.barrier).tolist())
+
+
+def test_a_restocked_item_is_back_on_its_shelf_and_can_be_picked_again():
+    from normrl.envs.store.types import PICK
+
+    env, params = _make(restock_rate=1.0, handover_rate=1.0)
+    _, state = env.jit_reset(KEY, params)
+    cell = np.asarray(state.item_cell[0])
+    facing = state.replace(pos=jnp.asarray(cell - [1, 0], jnp.int32), heading=jnp.int32(4))
+    picked = _step(env, params, facing, PICK)
+    assert int(picked.held) == 0 and (np.asarray(picked.item_cell[0]) == -1).all()
+    for _ in range(9):
+        picked = _step(env, params, picked, WAIT)
+    assert (np.asarray(picked.item_cell[0]) == -1).all()
+    back = _step(env, params, picked, WAIT)  # restock_steps (10) after the pick
+    assert (np.asarray(back.item_cell[0]) == cell).all()
+    again = _step(env, params, back.replace(held=jnp.int32(-1)), PICK)  # hands empty again
+    assert int(again.held) == 0 and (np.asarray(again.item_cell[0]) == -1).all()
+
+
+def test_the_exit_store_moves_the_door_and_restocks_in_half_the_episodes():
+    from normrl.envs.varied_store.env import RATES
+
+    _, params = make("StoreVariedExit-v0")
+    _, plain = make("StoreVaried-v0")
+    changed = {"door_rate": 0.5, "restock_rate": 0.5}
+    for name, default in RATES.items():
+        assert float(getattr(params, name)) == changed.get(name, default)
+        assert float(getattr(plain, name)) == default
+    assert float(make("StoreVariedExit-v0", door_rate=0.0)[1].door_rate) == 0.0
