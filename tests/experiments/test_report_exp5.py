@@ -55,6 +55,7 @@ def test_exp5_tuned_has_its_own_row_and_verdict(tmp_path):
     assert "one shared policy" in row and "Success (2/2)" in row
     assert next(line for line in report.splitlines() if line.startswith(ROW))  # exp5's own
     assert "`exp5-tuned`, one network shared by both robots" in report
+    assert "final joint adherence per trial 0.950 0.920;" in report
 
 
 def test_exp5_failed_and_not_run(tmp_path):

@@ -319,9 +319,10 @@ def _exp5_tuned_lines(tuned: Exp5Result) -> list[str]:
     """Beyond the paper: the same market with one network shared by both robots."""
     if tuned.summary is None or tuned.curves is None:
         return []
+    finals = " ".join(f"{t['final_adherence']:.3f}" for t in tuned.trials)
     return [f"- **Beyond the paper:** `exp5-tuned`, one network shared by both robots (told "
-            f"apart by a one-hot of the robot): {tuned.verdict()}; episode length "
-            f"{_exp5_length(tuned)}."]
+            f"apart by a one-hot of the robot): {tuned.verdict()}; final joint adherence per "
+            f"trial {finals}; episode length {_exp5_length(tuned)}."]
 
 
 def _verdict_lines(setting: str, paper: str, ours: str) -> list[str]:
