@@ -45,6 +45,19 @@ class Evaluation:
         return dict(self.__dict__)
 
 
+def advance_episodes(episodes, new_obs, new_state, terminated, truncated, info):
+    """One step of a batch of evaluation episodes ``(obs, state, done, length, ns, adheres)``
+    that stay frozen once finished: the new observation, state and norm states where an
+    episode was still running, its length one longer, and the adherence of its last step."""
+    obs, state, done, length, ns, adheres = episodes
+
+    def keep(new, old):
+        return jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
+
+    return (keep(new_obs, obs), jax.tree.map(keep, new_state, state),
+            done | terminated | truncated, length + (~done).astype(jnp.int32),
+            keep(info["ns"], ns), jnp.where(done, adheres, info["adheres"]))
+
 def load_policy(path: str | Path, seed: int | None = None) -> tuple[dict, TrainConfig, dict]:
     """The actor-critic parameters of one trial of a checkpoint (default: the trial with the
     best final adherence in its summary, else trial 0), its config and header. A checkpoint
@@ -200,14 +213,9 @@ def watch_episodes(env, env_params, act, episodes: int, seed: int = 0, max_steps
             env.step, in_axes=(0, 0, 0, None))(jax.random.split(step_key, episodes), state,
                                                action, env_params)
         aux = watch.update(aux, t, ~done, new_obs, new_state, terminated | truncated)
-        keep = lambda new, old: jnp.where(  # noqa: E731 - finished episodes stay frozen
-            done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
-        state = jax.tree.map(keep, new_state, state)
-        obs = keep(new_obs, obs)
-        length = length + (~done).astype(jnp.int32)
-        ns = keep(info["ns"], ns)
-        adheres = jnp.where(done, adheres, info["adheres"])
-        done = done | terminated | truncated
+        obs, state, done, length, ns, adheres = advance_episodes(
+            (obs, state, done, length, ns, adheres), new_obs, new_state, terminated, truncated,
+            info)
         return (obs, state, done, length, ns, adheres, aux, memory), None
 
     @jax.jit

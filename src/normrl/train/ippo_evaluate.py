@@ -17,6 +17,7 @@ import numpy as np
 
 from normrl.functional.shield import step_keys
 from normrl.semantics.reference import VIOLATED
+from normrl.train.evaluate import advance_episodes
 from normrl.train.joint_shield import choose_joint, joint_masks, joint_shield
 
 
@@ -59,15 +60,9 @@ def _play(trainer, guard, episodes: int, max_steps: int, greedy: bool, params, k
             fallbacks = fallbacks + (fallback & ~done).sum()
         new_obs, new_state, _, terminated, truncated, info = jax.vmap(
             env.step, (0, 0, 0, None))(keys, state, action.T, env_params)
-        def keep(new, old):  # finished episodes stay frozen
-            return jnp.where(done.reshape(done.shape + (1,) * (new.ndim - 1)), old, new)
-
-        state = jax.tree.map(keep, new_state, state)
-        obs = keep(new_obs, obs)
-        length = length + (~done).astype(jnp.int32)
-        ns = keep(info["ns"], ns)
-        adheres = jnp.where(done, adheres, info["adheres"])
-        done = done | terminated | truncated
+        obs, state, done, length, ns, adheres = advance_episodes(
+            (obs, state, done, length, ns, adheres), new_obs, new_state, terminated, truncated,
+            info)
         return (obs, state, done, length, adheres, ns, fallbacks), None
 
     num_norms = trainer.ppo._num_norms((trainer.num_agents,))
