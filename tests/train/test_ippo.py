@@ -125,5 +125,7 @@ def test_exp5_settings_keep_the_papers_beside_the_tuned_one():
         env="Market-v0", institution="market", view="abstract",
         reward="restart_after_violation"))
     tuned, shared = setting_config("exp5-tuned", "fast")
-    assert shared and tuned == paper  # the same hyper-parameters, one network for both robots
+    # one network for both robots; beside the paper's hyper-parameters, three fields differ
+    assert shared and tuned == dataclasses.replace(paper, observe_at=True, anneal_entropy=True,
+                                                   anneal_lr=False)
     assert set(cli.EXP5_SETTINGS) == set(SETTINGS)  # reproduce names every setting

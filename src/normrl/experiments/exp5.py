@@ -23,10 +23,12 @@ from normrl.train.ippo_evaluate import evaluate_agents
 
 # Experiment 5's settings of ``normrl reproduce``: TrainConfig fields over the preset's, and
 # whether both robots share one network. ``exp5`` is the paper's; ``exp5-tuned`` goes beyond it
-# (docs/experiments.md gives both results).
+# (docs/experiments.md gives both results): one network for both robots, the ``at`` relation
+# in the observation, the entropy bonus annealed and the learning rate kept constant.
 SETTINGS: dict[str, dict[str, Any]] = {
     "exp5": {"config": {}, "shared": False},
-    "exp5-tuned": {"config": {}, "shared": True},
+    "exp5-tuned": {"config": {"observe_at": True, "anneal_entropy": True, "anneal_lr": False},
+                   "shared": True},
 }
 
 

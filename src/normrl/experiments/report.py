@@ -53,7 +53,8 @@ CRITERION = (
     "episode (for Exp 5 by the buyer's alone, a lower bound).")
 EXP5_TITLE = "Experiment 5: multiple agents"
 EXP5_LABEL = "buyer and seller, two policies"
-EXP5_TUNED_LABEL = "buyer and seller, one shared policy (robot one-hot)"
+EXP5_TUNED_LABEL = ("buyer and seller, one shared policy (robot one-hot), at observed, entropy "
+                    "annealed, constant learning rate")
 EXP5_PAPER = ("both agents learn their normative policies and converge to near-optimal ones; "
               "the buyer, with more norms, collects more reward")
 
@@ -316,12 +317,14 @@ def _exp5_lines(out: Path, exp5: Exp5Result) -> list[str]:
 
 
 def _exp5_tuned_lines(tuned: Exp5Result) -> list[str]:
-    """Beyond the paper: the same market with one network shared by both robots."""
+    """Beyond the paper: the same market with one network shared by both robots, the ``at``
+    relation observed, the entropy bonus annealed and a constant learning rate."""
     if tuned.summary is None or tuned.curves is None:
         return []
     finals = " ".join(f"{t['final_adherence']:.3f}" for t in tuned.trials)
     return [f"- **Beyond the paper:** `exp5-tuned`, one network shared by both robots (told "
-            f"apart by a one-hot of the robot): {tuned.verdict()}; final joint adherence per "
+            f"apart by a one-hot of the robot), `at` observed, the entropy bonus annealed, a constant "
+            f"learning rate: {tuned.verdict()}; final joint adherence per "
             f"trial {finals}; episode length {_exp5_length(tuned)}."]
 
 
