@@ -116,8 +116,7 @@ def test_run_exp5_writes_per_agent_curves(tmp_path):
 
 
 def test_exp5_settings_keep_the_papers_beside_the_tuned_one():
-    from normrl.experiments import cli
-    from normrl.experiments.exp5 import SETTINGS, setting_config
+    from normrl.experiments.exp5 import setting_config
     from normrl.train.config import with_preset
 
     paper, shared = setting_config("exp5", "fast")
@@ -128,4 +127,3 @@ def test_exp5_settings_keep_the_papers_beside_the_tuned_one():
     # one network for both robots; beside the paper's hyper-parameters, three fields differ
     assert shared and tuned == dataclasses.replace(paper, observe_at=True, anneal_entropy=True,
                                                    anneal_lr=False)
-    assert set(cli.EXP5_SETTINGS) == set(SETTINGS)  # reproduce names every setting

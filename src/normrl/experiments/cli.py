@@ -6,15 +6,16 @@ import argparse
 import dataclasses
 
 from normrl.errors import NormrlError
+from normrl.experiments.market import MARKET_SETTINGS
 from normrl.experiments.report import write_report
 from normrl.experiments.runner import QUICK, Budget, reproduce
 from normrl.experiments.table import EXPERIMENTS, SETTINGS
 
-EXP5_SETTINGS = ("exp5", "exp5-tuned")  # normrl.experiments.exp5.SETTINGS (which loads JAX)
 
 
 def add_reproduce_parser(subparsers) -> None:
     names = ", ".join(e.name for e in EXPERIMENTS)
+    market = " or ".join(MARKET_SETTINGS)
     parser = subparsers.add_parser(
         "reproduce", help="run the paper's experiments and write a report",
         description="Train and evaluate the paper's experiments (and, beyond the paper, the "
@@ -25,8 +26,8 @@ def add_reproduce_parser(subparsers) -> None:
                     "continue an interrupted reproduce: finished settings are skipped, "
                     "interrupted ones resume from their checkpoint.")
     parser.add_argument("experiments", nargs="*", default=["all"], metavar="EXPERIMENT",
-                        help=f"all (default: every experiment, exp5 and exp5-tuned "
-                             f"included), {names}, exp5 or exp5-tuned (two agents), or single "
+                        help=f"all (default: every experiment, {market.replace(' or ', ' and ')} "
+                             f"included), {names}, {market} (two agents), or single "
                              "settings: "
                              f"{', '.join(s.name for s in SETTINGS)}")
     parser.add_argument("--seeds", type=int, default=None,
@@ -70,7 +71,7 @@ def budget_from_args(args: argparse.Namespace) -> Budget:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     names, budget = list(args.experiments), budget_from_args(args)
-    market = [n for n in EXP5_SETTINGS if n in names or "all" in names]
+    market = [n for n in MARKET_SETTINGS if n in names or "all" in names]
     for name in market:  # two agents: trained by independent PPO, reported beside the table
         # lazy: the normrl command starts without JAX
         from normrl.experiments.exp5 import run_exp5, setting_config

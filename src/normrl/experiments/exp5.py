@@ -17,30 +17,20 @@ from normrl.envs.market.planner import buyer_alone_plan
 from normrl.experiments.curves import exp5_curves, plot_exp5
 from normrl.experiments.report import EXP5_TITLE
 from normrl.train.config import TrainConfig, with_preset
+from normrl.experiments.market import MARKET_SETTINGS
 from normrl.train.ippo import IPPO, train_seeds
 from normrl.train.ippo_evaluate import evaluate_agents
-
-
-# Experiment 5's settings of ``normrl reproduce``: TrainConfig fields over the preset's, and
-# whether both robots share one network. ``exp5`` is the paper's; ``exp5-tuned`` goes beyond it
-# (docs/experiments.md gives both results): one network for both robots, the ``at`` relation
-# in the observation, the entropy bonus annealed and the learning rate kept constant.
-SETTINGS: dict[str, dict[str, Any]] = {
-    "exp5": {"config": {}, "shared": False},
-    "exp5-tuned": {"config": {"observe_at": True, "anneal_entropy": True, "anneal_lr": False},
-                   "shared": True},
-}
 
 
 def setting_config(name: str, preset: str) -> tuple[TrainConfig, bool]:
     """The config (shaping B, abstract view, ``preset`` then the setting's fields) and the
     sharing of Experiment 5's setting ``name``."""
-    setting = SETTINGS[name]
+    setting = MARKET_SETTINGS[name]
     # shaping B (restart_after_violation), the family that learned Experiment 4 best: with
     # transitions the 13-item market stayed at 0.19 joint adherence after 10 x 2M steps
     config = with_preset(TrainConfig(env="Market-v0", institution="market", view="abstract",
                                      reward="restart_after_violation", preset=preset))
-    return dataclasses.replace(config, **setting["config"]), setting["shared"]
+    return dataclasses.replace(config, **setting.config), setting.shared
 
 
 def run_exp5(out: str | Path, seeds: int = 10, steps: int = 2_000_000, *, items: int = 13,

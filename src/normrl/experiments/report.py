@@ -23,6 +23,7 @@ from normrl.experiments.curves import (
     read_rows,
     trial_curves,
 )
+from normrl.experiments.market import MARKET_SETTINGS, PAPER_SETTING
 from normrl.experiments.table import (
     EXPERIMENTS,
     SETTINGS,
@@ -52,9 +53,6 @@ CRITERION = (
     "adherent) ones, and episode length is divided by the exact planner's shortest adherent "
     "episode (for Exp 5 by the buyer's alone, a lower bound).")
 EXP5_TITLE = "Experiment 5: multiple agents"
-EXP5_LABEL = "buyer and seller, two policies"
-EXP5_TUNED_LABEL = ("buyer and seller, one shared policy (robot one-hot), at observed, entropy "
-                    "annealed, constant learning rate")
 EXP5_PAPER = ("both agents learn their normative policies and converge to near-optimal ones; "
               "the buyer, with more norms, collects more reward")
 
@@ -133,7 +131,7 @@ class Exp5Result(_Verdict):
 
 
 
-def load_exp5(out: Path, name: str = "exp5") -> Exp5Result:
+def load_exp5(out: Path, name: str = PAPER_SETTING) -> Exp5Result:
     return Exp5Result(_read(out / name / "summary.json"), exp5_curves(out / name))
 
 
@@ -267,7 +265,7 @@ def _safe_table(out: Path, results: dict[str, Result]) -> list[str]:
     return lines
 
 
-def _exp5_row(exp5: Exp5Result, name: str = "exp5", label: str = EXP5_LABEL) -> str:
+def _exp5_row(exp5: Exp5Result, name: str = PAPER_SETTING) -> str:
     """The settings table's row for Exp 5 (no evaluation: training adherence decides)."""
     trials = exp5.trials
     reached = [t["steps_to_90"] for t in trials]
@@ -275,7 +273,7 @@ def _exp5_row(exp5: Exp5Result, name: str = "exp5", label: str = EXP5_LABEL) -> 
     steps = ("-" if not trials else f"never (0/{len(trials)})" if not hit else
              f"{_millions(statistics.median(hit))} median ({len(hit)}/{len(trials)})")
     agrees = "-" if exp5.success is None else "yes" if exp5.success else "**no**"
-    return (f"| {name} | {label} | {EXP5_PAPER} | Success | {exp5.verdict()} | {agrees} | "
+    return (f"| {name} | {MARKET_SETTINGS[name].label} | {EXP5_PAPER} | Success | {exp5.verdict()} | {agrees} | "
             f"{steps} | {_spread([t['final_adherence'] for t in trials])} | - (training only) "
             f"| {_exp5_length(exp5)} |")
 
@@ -316,16 +314,14 @@ def _exp5_lines(out: Path, exp5: Exp5Result) -> list[str]:
     return lines + _verdict_lines(setting, EXP5_PAPER, ours + ".")
 
 
-def _exp5_tuned_lines(tuned: Exp5Result) -> list[str]:
-    """Beyond the paper: the same market with one network shared by both robots, the ``at``
-    relation observed, the entropy bonus annealed and a constant learning rate."""
-    if tuned.summary is None or tuned.curves is None:
+def _beyond_exp5_lines(name: str, result: Exp5Result) -> list[str]:
+    """A market setting beyond the paper: its changes, verdict and final adherence per trial."""
+    if result.summary is None or result.curves is None:
         return []
-    finals = " ".join(f"{t['final_adherence']:.3f}" for t in tuned.trials)
-    return [f"- **Beyond the paper:** `exp5-tuned`, one network shared by both robots (told "
-            f"apart by a one-hot of the robot), `at` observed, the entropy bonus annealed, a constant "
-            f"learning rate: {tuned.verdict()}; final joint adherence per "
-            f"trial {finals}; episode length {_exp5_length(tuned)}."]
+    finals = " ".join(f"{t['final_adherence']:.3f}" for t in result.trials)
+    return [f"- **Beyond the paper:** `{name}`, {MARKET_SETTINGS[name].summary}: "
+            f"{result.verdict()}; final joint adherence per trial {finals}; episode length "
+            f"{_exp5_length(result)}."]
 
 
 def _verdict_lines(setting: str, paper: str, ours: str) -> list[str]:
@@ -459,11 +455,13 @@ def write_report(out: str | Path) -> Path:
                                 _ours(experiment, results))
         if experiment is SAFE:
             lines += _safe_table(out, results)
-    tuned = load_exp5(out, "exp5-tuned")
-    lines += _exp5_lines(out, exp5) + _exp5_tuned_lines(tuned)
+    beyond = {name: load_exp5(out, name) for name in MARKET_SETTINGS if name != PAPER_SETTING}
+    lines += _exp5_lines(out, exp5)
+    for name, result in beyond.items():
+        lines += _beyond_exp5_lines(name, result)
     lines += ["", "## Settings", ""] + _settings_table(results) + [_exp5_row(exp5)]
-    if tuned.summary is not None:
-        lines.append(_exp5_row(tuned, "exp5-tuned", EXP5_TUNED_LABEL))
+    lines += [_exp5_row(result, name) for name, result in beyond.items()
+              if result.summary is not None]
     lines += _per_trial_lines(results)
     path = out / "REPORT.md"
     tmp = path.with_name(path.name + ".tmp")
