@@ -98,12 +98,15 @@ def norm_reward(params: RewardParams, carry: RewardCarry, prev_ns: Any, ns: Any,
     violated_now = xp.any(ns == VIOLATED, axis=-1)
     violated = carry.violated | violated_now
 
-    # the table entry of each norm's (from, to): a masked sum over the table's entries, which
-    # fuses into the step, where a gather per environment would not
-    states = xp.arange(params.table.shape[-1], dtype=ns.dtype)
-    hit = ((prev_ns[..., :, None, None] == states[:, None])
-           & (ns[..., :, None, None] == states[None, :]))
-    per_norm = xp.sum(xp.where(hit, params.table, 0.0), axis=(-2, -1))
+    # the table entry of each norm's (from, to), picked by one select per entry: elementwise,
+    # so it fuses into the step, where a gather per environment or a masked sum over a
+    # [..., N, 3, 3] array (materialized, then reduced) would not
+    per_norm = 0.0
+    states = range(params.table.shape[-1])
+    for before in states:
+        for after in states:
+            per_norm = xp.where((prev_ns == before) & (ns == after),
+                                params.table[..., before, after], per_norm)
     is_adherence = family == FAMILIES.index("adherence")
     stops = family >= FAMILIES.index("stop_after_violation")
     per_norm = xp.where(is_adherence | (stops & violated[..., None]), 0.0, per_norm)
