@@ -10,6 +10,7 @@ import pytest
 
 import normrl
 from normrl.functional import NormEnv
+from normrl.functional.base import sample_grounding, split_part
 from normrl.grounding import Grounding
 from normrl.monitor import Monitor
 from tests.corridor import (DOMAIN, GROUNDING, INSTITUTION, LEFT, LENGTH, PAY, RIGHT, TAKE,
@@ -117,6 +118,34 @@ def test_weights_draw_groundings_per_episode():
     _, states = jax.jit(jax.vmap(env.reset, (0, None)))(jax.random.split(KEY, 400), params)
     swapped = np.asarray(states.masks.target[:, 0, 1]).mean()  # Goods -> till
     assert 0.65 < swapped < 0.85
+
+
+@pytest.mark.parametrize("impl", ["threefry2x32", "rbg"])
+@pytest.mark.parametrize("partitionable", [True, False])
+def test_split_part_is_the_split_key(impl, partitionable):
+    key = jax.random.key(7, impl=impl)
+    with jax.threefry_partitionable(partitionable):
+        for num in (2, 3):
+            split = jax.random.key_data(jax.random.split(key, num))
+            for index in range(num):
+                np.testing.assert_array_equal(
+                    jax.random.key_data(split_part(key, index, num)), split[index])
+
+
+def test_the_reset_reads_the_two_keys_of_a_split():
+    """The grounding draw and the inner reset read split(key)'s keys: the random stream of
+    every wrapped world."""
+    env = wrapped()
+    params = env.make_params([GROUNDING, SWAPPED], weights=(1, 1))
+    keys = jax.random.split(KEY, 64)
+    _, states = jax.vmap(env.reset, (0, None))(keys, params)
+    halves = jax.vmap(jax.random.split)(keys)
+    inner = jax.vmap(lambda k: Corridor().reset(k, params.inner)[1])(halves[:, 1])
+    drawn = jax.vmap(lambda k: sample_grounding(k, params.groundings,
+                                                params.grounding_logits))(halves[:, 0])
+    np.testing.assert_array_equal(np.asarray(states.inner.x), np.asarray(inner.x))
+    np.testing.assert_array_equal(np.asarray(states.masks.target), np.asarray(drawn.target))
+    assert 0 < np.asarray(drawn.target[:, 0, 1]).mean() < 1  # both groundings were drawn
 
 
 def test_autoreset_and_batched_step():

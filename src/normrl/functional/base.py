@@ -65,6 +65,15 @@ def grounding_candidates(env: Environment, groundings, weights=None):
     return masks, jnp.asarray(np.log(w / w.sum()), jnp.float32)
 
 
+def split_part(key: jax.Array, index: int, num: int = 2) -> jax.Array:
+    """``jax.random.split(key, num)[index]``, computed alone where it is ``fold_in(key,
+    index)`` (threefry with partitionable splits, JAX's default): a split hashes all ``num``
+    counters in one loop, from which XLA cannot drop the keys nobody reads."""
+    if jax.config.jax_threefry_partitionable and str(jax.random.key_impl(key)) == "threefry2x32":
+        return jax.random.fold_in(key, index)
+    return jax.random.split(key, num)[index]
+
+
 def sample_grounding(key: jax.Array, groundings: GroundingMasks,
                      logits: jax.Array) -> GroundingMasks:
     """One grounding from the stacked candidates, drawn with ``softmax(logits)`` (G is a

@@ -55,6 +55,7 @@ from normrl.functional.base import (
     grounding_candidates,
     norm_info,
     sample_grounding,
+    split_part,
     split_step,
 )
 from normrl.grounding import Grounding, GroundingMasks
@@ -262,9 +263,9 @@ class NormEnv(Wrapper):
                                axis=-1)
 
     def reset(self, key: jax.Array, params: NormParams) -> tuple[jax.Array, NormState]:
-        k_grounding, k_inner = jax.random.split(key)
-        masks = sample_grounding(k_grounding, params.groundings, params.grounding_logits)
-        obs, inner = self.env.reset(k_inner, self._ground(params, masks))
+        # split(key)'s two keys, each hashed alone: a fixed grounding reads no key
+        masks = sample_grounding(split_part(key, 0), params.groundings, params.grounding_logits)
+        obs, inner = self.env.reset(split_part(key, 1), self._ground(params, masks))
         monitor = self.monitor.init(masks)
         extra = tuple(m.init(g) for m, g in zip(self.extra_monitors, params.extra_groundings))
         extra_ns = tuple(e.ns for e in extra)
