@@ -4,9 +4,12 @@ Store walk, timing and the machine's description."""
 from __future__ import annotations
 
 import datetime
+import json
 import os
 import platform
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -189,3 +192,15 @@ def reference_norms(monitor, masks) -> list:
                    for r, k, m in index]
         norms.append((norm.qualifier, triples))
     return norms
+
+
+def in_tree(src: str, code: str) -> dict[str, Any]:
+    """The JSON object ``code`` prints last, run by a child interpreter that imports normrl
+    from the source tree ``src`` (another checkout's ``src``), for before/after comparisons."""
+    env = dict(os.environ, PYTHONPATH=src)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         cwd=src)
+    if out.returncode:
+        tail = "\n".join(out.stderr.strip().splitlines()[-5:])
+        raise RuntimeError(f"the child run in {src} failed (exit {out.returncode}):\n{tail}")
+    return json.loads(out.stdout.strip().splitlines()[-1])

@@ -17,11 +17,7 @@ before/after comparison of a change to the environments.
 
 from __future__ import annotations
 
-import json
-import os
 import statistics
-import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -30,6 +26,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from normrl.bench.common import in_tree
 from normrl.bench.plain import wrapped
 from normrl.functional.base import batch_step_autoreset
 from normrl.envs.registry import make
@@ -186,10 +183,7 @@ def _child(src: str, env_id: str, num_envs: int, steps: int, repeats: int) -> fl
     """Steps/s of ``env_id`` measured in a child process that imports normrl from ``src``."""
     code = ("import json, sys; from normrl.bench.envs import env_throughput; "
             f"print(json.dumps(env_throughput({env_id!r}, {num_envs}, {steps}, {repeats})))")
-    env = dict(os.environ, PYTHONPATH=src)
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         check=True, cwd=src)
-    return json.loads(out.stdout.strip().splitlines()[-1])["steps_per_s"]
+    return in_tree(src, code)["steps_per_s"]
 
 
 def before_after(before_src: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,

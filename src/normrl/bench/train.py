@@ -1,7 +1,12 @@
 """Training throughput: PPO's paper and fast presets and independent PPO in the market, after
 compilation (compile time apart), the fast preset with the one-step shield against without
 it (PPO in the store, IPPO in the market), and the machine's fp32 and bf16 matmul
-rooflines."""
+rooflines.
+
+``python -m normrl.bench.train --before SRC`` times the fast preset with a trial per CPU
+device (the "trial per core" figure) in this checkout and in the source tree ``SRC``
+(another checkout's ``src``), in alternating child processes, for a before/after comparison
+of a change to the environments or the trainer."""
 
 from __future__ import annotations
 
@@ -12,7 +17,10 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from normrl.bench.common import median, timed
+import statistics
+from pathlib import Path
+
+from normrl.bench.common import in_tree, median, timed
 from normrl.functional.shield import step_keys
 from normrl.train import ppo
 from normrl.train.config import TrainConfig, with_preset
@@ -244,3 +252,52 @@ def _one_trial_per_core(chunks: int, paper_chunk: int, fast_chunk: int) -> dict[
                                        seeds=devices),
             "fast": preset_throughput("fast", chunks=chunks, updates_per_chunk=fast_chunk,
                                       seeds=devices)}
+
+
+# a child's devices are set before it imports JAX, as the ``normrl`` command sets them
+_TREE_CHILD = ("import json; from normrl.train.devices import request_host_devices; "
+               "request_host_devices(); import jax; "
+               "from normrl.bench.train import preset_throughput; "
+               "print(json.dumps(preset_throughput('fast', {env_id!r}, chunks={chunks}, "
+               "updates_per_chunk={updates}, seeds=len(jax.devices()))))")
+
+
+def before_after(before_src: str, env_id: str = "Store3-v0", updates: int = 8,
+                 chunks: int = 3, rounds: int = 2,
+                 log: Callable[[str], None] = print) -> dict[str, Any]:
+    """The fast preset on ``env_id``, one trial per CPU device, in child processes of this
+    checkout and of ``before_src``, alternating (before, after, before, ...): each side's
+    figure is its best chunk over the rounds, ``ratio`` after / before of those, and
+    ``round_ratios`` the same per round (a round: one child of each)."""
+    after_src = str(Path(__file__).resolve().parents[2])
+    code = _TREE_CHILD.format(env_id=env_id, chunks=chunks, updates=updates)
+    runs: dict[str, list[dict[str, Any]]] = {"before": [], "after": []}
+    for _ in range(rounds):
+        for side, src in (("before", before_src), ("after", after_src)):
+            runs[side].append(in_tree(src, code))
+    best = {side: max(r["env_steps_per_s"] for r in rs) for side, rs in runs.items()}
+    round_ratios = [a["env_steps_per_s"] / b["env_steps_per_s"]
+                    for b, a in zip(runs["before"], runs["after"])]
+    trials = runs["after"][0]["seeds"]
+    log(f"fast preset, {env_id}, {trials} trials (one per device): before "
+        f"{best['before']:,.0f}  after {best['after']:,.0f} env steps/s (best chunk of "
+        f"{rounds} children each), after / before {best['after'] / best['before']:.3f} "
+        f"(rounds: {', '.join(f'{r:.2f}' for r in round_ratios)})")
+    return {"env": env_id, "trials": trials, "updates_per_chunk": updates, "chunks": chunks,
+            "rounds": rounds, **best, "ratio": best["after"] / best["before"],
+            "round_ratios": round_ratios, "median_round_ratio": statistics.median(round_ratios),
+            "runs": runs}
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        description="the fast preset, a trial per CPU device, in this checkout and another tree")
+    parser.add_argument("--before", required=True, help="the other checkout's src directory")
+    parser.add_argument("--env", default="Store3-v0")
+    parser.add_argument("--updates", type=int, default=8, help="updates per timed chunk")
+    parser.add_argument("--chunks", type=int, default=3, help="timed chunks per child")
+    parser.add_argument("--rounds", type=int, default=2, help="children of each tree")
+    args = parser.parse_args()
+    before_after(args.before, args.env, args.updates, args.chunks, args.rounds)
