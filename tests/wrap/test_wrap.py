@@ -148,31 +148,6 @@ def test_the_reset_reads_the_two_keys_of_a_split():
     assert 0 < np.asarray(drawn.target[:, 0, 1]).mean() < 1  # both groundings were drawn
 
 
-def test_a_fixed_grounding_resets_the_inner_environment_with_the_key_itself():
-    env = wrapped()
-    params = env.make_params()
-    keys = jax.random.split(KEY, 16)
-    raw = jax.vmap(lambda k: Corridor().reset(k, params.inner)[1].x)
-    _, states = jax.vmap(env.reset, (0, None))(keys, params)
-    np.testing.assert_array_equal(np.asarray(states.inner.x), np.asarray(raw(keys)))
-    split = NormEnv(Corridor(), env.institution, env.domain, env.grounding, labels,
-                    split_reset_key=True)
-    _, states = jax.vmap(split.reset, (0, None))(keys, params)
-    halves = jax.vmap(jax.random.split)(keys)
-    np.testing.assert_array_equal(np.asarray(states.inner.x), np.asarray(raw(halves[:, 1])))
-    assert (np.asarray(raw(keys)) != np.asarray(raw(halves[:, 1]))).any()
-
-
-def test_registered_worlds_keep_the_split_reset_key():
-    """normrl's worlds reset from split(key)[1] with their fixed grounding: the random stream
-    their seed-pinned results were made with."""
-    env, params = normrl.make("Store-v0")
-    _, state = jax.jit(env.reset)(KEY, params)
-    _, inner = jax.jit(env.env.reset)(jax.random.split(KEY)[1], params.inner)
-    for mine, theirs in zip(jax.tree.leaves(state.inner), jax.tree.leaves(inner)):
-        np.testing.assert_array_equal(np.asarray(mine), np.asarray(theirs))
-
-
 def test_autoreset_and_batched_step():
     env = wrapped()
     params = env.make_params(inner=Params(jnp.int32(3)))

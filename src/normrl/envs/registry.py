@@ -156,8 +156,7 @@ def _env(name: str, inst: Institution, items: int | None, view: str,
         raise ValueError(f"unknown environment '{name}'; expected one of {', '.join(ENV_IDS)}")
     world = entry.world(inst, items, view, observe_at, **({"extras": extras} if extras else {}))
     return NormEnv(world, inst, world.domain, world.default_grounding(), world_frame,
-                   extras=[(e, default_grounding(e, world.DEFAULT_GROUNDING)) for e in extras],
-                   split_reset_key=True)
+                   extras=[(e, default_grounding(e, world.DEFAULT_GROUNDING)) for e in extras])
 
 
 def make(name: str, *, institution: str | Path | Institution | None = None,

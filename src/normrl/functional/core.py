@@ -24,12 +24,6 @@ holds no triple masks (the step derives them from the grounding), and with one c
 grounding (G = 1) the step reads it from the params, which a batch shares, so its masks,
 triples and reward routing are computed once per batch step, not once per environment.
 
-The reset draws the episode's grounding with ``split(key)[0]`` and resets the inner environment
-with ``split(key)[1]``. With one candidate grounding nothing is drawn and the inner reset reads
-``key`` itself, so the wrapped environment starts the episodes the inner one starts from the
-same keys; ``NormEnv(..., split_reset_key=True)`` splits then too (normrl's registered worlds
-do, so that their seed-pinned results keep their random stream).
-
 A world whose observation or actions depend on the grounding (normrl's abstract view) defines
 ``ground(params, masks) -> params``; the wrapper calls it with each episode's grounding.
 
@@ -176,7 +170,7 @@ class NormEnv(Wrapper):
     def __init__(self, env: Any, institution, domain, grounding: Grounding, labeling: Labeling,
                  reward: str = "adherence", groundings: Grounding | Sequence[Grounding] | None
                  = None, weights: Sequence[float] | None = None, observe_norms: bool = False,
-                 extras: Sequence[tuple[Any, Grounding]] = (), split_reset_key: bool = False):
+                 extras: Sequence[tuple[Any, Grounding]] = ()):
         check_protocol(env)
         if not callable(labeling):
             raise LabelingError(f"labeling must be a function (state, action, next_state, "
@@ -185,7 +179,6 @@ class NormEnv(Wrapper):
         self.institution, self.domain = institution, domain
         self.grounding, self.labeling, self.observe_norms = grounding, labeling, observe_norms
         self.reward_family = reward
-        self.split_reset_key = split_reset_key
         RewardParams.for_family(reward, len(institution.norms))  # one error for a bad family
         self.monitor = Monitor(institution)
         self.extras = tuple(i for i, _ in extras)
@@ -270,12 +263,9 @@ class NormEnv(Wrapper):
                                axis=-1)
 
     def reset(self, key: jax.Array, params: NormParams) -> tuple[jax.Array, NormState]:
-        # a draw and the inner reset read split(key)'s two keys, each hashed alone (a fixed
-        # grounding reads none); with nothing to draw the inner reset reads the key itself
-        split = self.split_reset_key or not _fixed(params)
+        # split(key)'s two keys, each hashed alone: a fixed grounding reads no key
         masks = sample_grounding(split_part(key, 0), params.groundings, params.grounding_logits)
-        obs, inner = self.env.reset(split_part(key, 1) if split else key,
-                                    self._ground(params, masks))
+        obs, inner = self.env.reset(split_part(key, 1), self._ground(params, masks))
         monitor = self.monitor.init(masks)
         extra = tuple(m.init(g) for m, g in zip(self.extra_monitors, params.extra_groundings))
         extra_ns = tuple(e.ns for e in extra)
