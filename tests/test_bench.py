@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import pytest
 
@@ -233,3 +234,16 @@ def test_a_failing_section_exits_with_the_internal_error_status(monkeypatch, cap
     monkeypatch.setitem(bench._RUNNERS, "env", boom)
     assert main(["bench", "--quick", "--only", "env"]) == EXIT_INTERNAL_ERROR
     assert "RuntimeError: boom" in capsys.readouterr().out
+
+
+def test_a_before_after_child_runs_in_the_tree_it_is_given(tmp_path):
+    from pathlib import Path
+
+    from normrl.bench.common import in_tree
+
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    found = in_tree(src, "import json, normrl; print('noise'); "
+                         "print(json.dumps({'file': normrl.__file__}))")
+    assert found["file"].startswith(src)
+    with pytest.raises(RuntimeError, match=re.escape(f"in {tmp_path} failed (exit 1)")):
+        in_tree(str(tmp_path), "import sys; sys.exit(1)")
