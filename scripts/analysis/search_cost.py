@@ -35,11 +35,12 @@ def first_sight_episodes(env, env_params, act, episodes: int, art: str, max_step
     tags = env.num_arts + 4  # per ray: arts | other item | obstacle | missed | distance
     column = env.institution.arts.index(art)
 
-    frame = env.unwrapped.observation_size  # with stacked frames, the newest is the last
+    # with stacked frames the newest is the last; a shelf map comes after the frame
+    newest = (getattr(env, "stack", 1) - 1) * env.unwrapped.observation_size
 
     def sees(obs):
-        newest = obs[:, obs.shape[-1] - frame:]
-        rays = newest[:, :env.NUM_RAYS * tags].reshape(obs.shape[0], env.NUM_RAYS, tags)
+        rays = obs[:, newest:newest + env.NUM_RAYS * tags].reshape(obs.shape[0], env.NUM_RAYS,
+                                                                    tags)
         return rays[:, :, column].max(axis=1) > 0
 
     def start(obs, state):

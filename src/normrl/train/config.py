@@ -84,6 +84,10 @@ class TrainConfig:
     """End the observation with "at" (distance 1) per art: a larger input, not the paper's."""
     frame_stack: int = 1
     """Observations per policy input: the last N, oldest first (1: the current one alone)."""
+    shelf_map: bool = False
+    """Store, abstract view: add the robot's cell and which shelf cells its rays showed it this
+    episode, and which showed the Goods (a memory of the search, not the paper's input)."""
+    """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     reset_ratio: int = 1
     """Fresh episodes drawn per step = num_envs / reset_ratio, shared among ended ones (1: exact)."""
     log_every: int = 10
@@ -142,6 +146,8 @@ class TrainConfig:
                               "--recurrent or them")
         if not (0.0 <= self.novelty < float("inf")):
             raise NormrlError(f"--novelty must be a finite number ≥ 0, got {self.novelty}")
+        if self.shelf_map and self.frame_stack > 1:
+            raise NormrlError("--shelf-map already remembers the search; drop --frame-stack")
         if self.recurrent < 0:
             raise NormrlError(f"--recurrent must be 0 (feed-forward) or a number of GRU units, "
                               f"got {self.recurrent}")

@@ -21,12 +21,12 @@ def make_env(config: TrainConfig):
     so that trainers, and their compiled programs, can be shared (see :func:`trainer_for`)."""
     return _make_env(config.env, config.institution, config.view, config.reward, config.goods,
                      config.max_steps, config.frame_stack, config.step_penalty,
-                     config.near_radius, config.observe_at)
+                     config.near_radius, config.observe_at, config.shelf_map)
 
 
 @lru_cache(maxsize=32)
 def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
-              near_radius, observe_at):
+              near_radius, observe_at, shelf_map=False):
     # lazy: the normrl command starts without JAX
     import jax.numpy as jnp
 
@@ -39,6 +39,14 @@ def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, 
         from normrl.envs.wrappers import FrameStackObservation
 
         env = FrameStackObservation(env, frame_stack)
+    if shelf_map:
+        # lazy: the normrl command starts without JAX
+        from normrl.envs.store.shelf_map import ShelfMapObservation
+
+        try:
+            env = ShelfMapObservation(env)
+        except ValueError as exc:
+            raise NormrlError(f"--shelf-map: {exc}") from None
     return env, params
 
 
