@@ -23,12 +23,13 @@ def test_the_map_holds_every_shelf_cell_a_ray_hit_and_where_it_showed_the_goods(
     size, count = env.observation_size, len(shelves)
     assert mapped.observation_size == size + 2 + 2 * count
     goods = world.domain.objects.index(world.DEFAULT_GROUNDING["arts"]["Goods"][0])
-    reset, step = jax.jit(mapped.reset), jax.jit(mapped.step)
+    reset, step, observe = jax.jit(mapped.reset), jax.jit(mapped.step), jax.jit(env.observe)
     key = jax.random.key(3)
     obs, state = reset(key, params)
     seen, shown_goods = set(), {}
+    actions = np.random.default_rng(0).integers(0, 5, 60)  # moves and turns only
     for t in range(60):
-        plain = np.asarray(env.observe(world_state := mapped.unwrapped_state(state), params))
+        plain = np.asarray(observe(world_state := mapped.unwrapped_state(state), params))
         np.testing.assert_array_equal(np.asarray(obs[:size]), plain)  # the wrapped obs first
         np.testing.assert_allclose(obs[size:size + 2],
                                    np.asarray(world_state.pos) / np.asarray(world._base.shape))
@@ -46,8 +47,8 @@ def test_the_map_holds_every_shelf_cell_a_ray_hit_and_where_it_showed_the_goods(
         for cell, is_goods in shown_goods.items():
             assert memory_goods[shelves.index(cell)] == is_goods
         assert memory_goods.sum() <= 1 and not (memory_goods & ~memory_seen).any()
-        key, action_key, step_key = jax.random.split(key, 3)
-        action = jax.random.randint(action_key, (), 0, 5)  # moves and turns only
+        key, step_key = jax.random.split(key)
+        action = actions[t]
         obs, state, *_ = step(step_key, state, action, params)
     assert len(seen) > 3 and any(shown_goods.values())  # the walk saw items, the Goods too
     fresh, _ = reset(key, params)  # a new episode remembers only its first frame's rays
