@@ -1,4 +1,5 @@
-"""FrameStackObservation: the last N frames of the wrapped env, and everything else its."""
+"""FrameStackObservation: the last N frames of the wrapped env, and everything else its;
+EgocentricObservation: the wrapped env's observation without the absolute heading."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 
 from normrl.functional.base import batch_step_autoreset
 from normrl.envs.registry import make
-from normrl.envs.wrappers import FrameStackObservation
+from normrl.envs.wrappers import EgocentricObservation, FrameStackObservation
 from normrl.train.config import TrainConfig
 from normrl.train.evaluate import evaluate, initial_states, network_policy, planner_optimum
 from normrl.train.run import make_env
@@ -77,3 +78,41 @@ def test_stack_must_be_positive():
     env, _ = make("Store3-v0")
     with pytest.raises(ValueError, match="at least 1"):
         FrameStackObservation(env, 0)
+
+
+def test_egocentric_observations_hide_the_heading_and_turn_the_move_into_the_agents_frame():
+    from normrl.envs.store.types import BACKWARD, FORWARD
+
+    env, params = make("Store-v0", view="abstract", institution="store")
+    own = EgocentricObservation(env)
+    at = own.heading_at
+    key = jax.random.key(3)
+    obs, state = own.reset(key, params)
+    inner_obs, inner = env.reset(key, params)
+    assert own.observation_size == env.observation_size and at == 7 * (3 + 4)
+    moves = {FORWARD: 1.0, BACKWARD: -1.0}
+    seen = set()
+    for heading in range(8):  # every heading, straight and diagonal
+        placed = inner.replace(heading=jnp.int32(heading), pos=jnp.asarray([6, 3], jnp.int32))
+        for action, forward in moves.items():
+            obs, _, *_ = own.step(key, state._replace(inner=placed), action, params)
+            inner_obs, moved, *_ = env.step(key, placed, action, params)
+            if not (np.asarray(moved.motion) != 0).any():
+                continue  # blocked: no move to turn
+            seen.add(heading)
+            np.testing.assert_allclose(obs[at:at + 4], [0, 0, forward * np.hypot(
+                *np.asarray(moved.motion)), 0], atol=1e-6)
+            rest = np.r_[0:at, at + 4:env.observation_size]
+            np.testing.assert_array_equal(obs[rest], inner_obs[rest])
+            assert np.abs(inner_obs[at:at + 2]).sum() > 0  # the store itself shows the heading
+    assert seen == set(range(8))
+
+
+def test_an_egocentric_run_records_it_and_its_checkpoint_evaluates_elsewhere_the_same_way():
+    config = dataclasses.replace(TrainConfig(env="Store-v0", institution="store-basic",
+                                             view="abstract"), egocentric=True)
+    env, _ = make_env(config)
+    assert isinstance(env, EgocentricObservation)
+    assert TrainConfig.from_json(config.to_json()).egocentric
+    yard, _ = make_env(dataclasses.replace(config, env="FactoryYard-v0"))
+    assert isinstance(yard, EgocentricObservation) and yard.heading_at == env.heading_at

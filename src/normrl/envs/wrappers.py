@@ -2,8 +2,10 @@
 
 :class:`FrameStackObservation` gives the policy the last ``stack`` observations instead of one
 (a memoryless policy on a ray sensor sees the same picture in different places, and a stack
-of frames tells some of them apart). Everything else (the institution, the monitor, the
-planner, the viewer) is the wrapped environment's.
+of frames tells some of them apart). :class:`EgocentricObservation` takes the absolute
+heading out of the observation (a policy cannot learn "leave upwards", which holds in one map
+and not in another). Everything else (the institution, the monitor, the planner, the viewer)
+is the wrapped environment's.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from normrl.envs import views
 from normrl.functional.base import Environment, Wrapper
 
 
@@ -60,5 +63,50 @@ class FrameStackObservation(Wrapper):
     def __getattr__(self, name: str) -> Any:
         # institution, domain, monitor, num_norms, num_agents, ...: the wrapped env's
         if name in ("env", "stack"):
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+
+class EgocentricState(NamedTuple):
+    inner: Any  # the wrapped environment's state
+
+
+class EgocentricObservation(Wrapper):
+    """The observation in the agent's own frame: the heading's (sin, cos) are 0, and the last
+    move (dy, dx) is given as (forward, right) along the heading. The rays already point
+    around the heading, so nothing else tells the agent which way is north."""
+
+    def __init__(self, env: Environment):
+        super().__init__(env)
+        world = env.unwrapped
+        tags = views.num_tags(world.view, len(world.domain.objects), world.num_arts)
+        self.heading_at = world.NUM_RAYS * (tags + 2)  # (sin, cos, dy, dx) start here
+        self.name = f"{env.name}, egocentric"
+
+    def _own_frame(self, obs: jax.Array) -> jax.Array:
+        at = self.heading_at
+        sin, cos, dy, dx = (obs[..., at + i] for i in range(4))
+        # DIRECTIONS: heading h points at (dy, dx) = (-cos, sin) of h * 45 degrees
+        forward, right = dx * sin - dy * cos, dy * sin + dx * cos
+        zero = jnp.zeros_like(sin)
+        return obs.at[..., at:at + 4].set(jnp.stack([zero, zero, forward, right], -1))
+
+    def reset(self, key, params):
+        obs, inner = self.env.reset(key, params)
+        return self._own_frame(obs), EgocentricState(inner)
+
+    def step(self, key, state: EgocentricState, action, params):
+        obs, inner, reward, terminated, truncated, info = self.env.step(key, state.inner, action,
+                                                                        params)
+        return self._own_frame(obs), EgocentricState(inner), reward, terminated, truncated, info
+
+    def plan(self, params, state: EgocentricState):
+        return self.unwrapped.plan(params, self.unwrapped_state(state))
+
+    def render(self, state: EgocentricState, extra: tuple[str, ...] = ()):
+        return self.unwrapped.render(self.unwrapped_state(state), extra)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in ("env", "heading_at"):
             raise AttributeError(name)
         return getattr(self.env, name)

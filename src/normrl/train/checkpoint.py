@@ -297,7 +297,7 @@ def _show(value: Any) -> str:
 # What evaluate compares between a checkpoint and its run's config.json: a checkpoint of
 # another network, environment or institution in a run's directory is refused.
 COMPARED = {
-    "network": ("hidden", "recurrent", "frame_stack", "observe_at", "view"),
+    "network": ("hidden", "recurrent", "frame_stack", "observe_at", "egocentric", "view"),
     "environment": ("env", "goods", "max_steps", "near_radius", "step_penalty", "reward"),
     "institution": ("institution",),
 }

@@ -82,6 +82,8 @@ class TrainConfig:
     """Chebyshev radius of the "near" state variable and observation (1: as small as "at")."""
     observe_at: bool = False
     """End the observation with "at" (distance 1) per art: a larger input, not the paper's."""
+    egocentric: bool = False
+    """Observe no absolute heading: 0 in its place, and the last move as (forward, right)."""
     frame_stack: int = 1
     """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     reset_ratio: int = 1

@@ -21,12 +21,12 @@ def make_env(config: TrainConfig):
     so that trainers, and their compiled programs, can be shared (see :func:`trainer_for`)."""
     return _make_env(config.env, config.institution, config.view, config.reward, config.goods,
                      config.max_steps, config.frame_stack, config.step_penalty,
-                     config.near_radius, config.observe_at)
+                     config.near_radius, config.observe_at, config.egocentric)
 
 
 @lru_cache(maxsize=32)
 def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
-              near_radius, observe_at):
+              near_radius, observe_at, egocentric):
     # lazy: the normrl command starts without JAX
     import jax.numpy as jnp
 
@@ -34,6 +34,11 @@ def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, 
                        goods=list(goods) if goods else None, max_steps=max_steps,
                        near_radius=near_radius, observe_at=observe_at)
     params = params.replace(reward=params.reward._replace(step_penalty=jnp.float32(step_penalty)))
+    if egocentric:
+        # lazy: the normrl command starts without JAX
+        from normrl.envs.wrappers import EgocentricObservation
+
+        env = EgocentricObservation(env)
     if frame_stack > 1:
         # lazy: the normrl command starts without JAX
         from normrl.envs.wrappers import FrameStackObservation
