@@ -141,3 +141,12 @@ def test_fine_tuning_improves_a_weak_source_in_a_toy_world(tmp_path):
     after = evaluate_trials(tmp_path / "tuned" / "checkpoint.npz", episodes=64, plan=0)
     for was, now in zip(before.trials, after.trials):
         assert now.adherence_rate > was.adherence_rate + 0.5, (before, after)
+
+
+def test_fine_tuning_refuses_the_other_observation_frame(source, tmp_path):
+    from normrl.errors import NormrlError
+
+    # the same observation size, so the layout check alone would let it through
+    with pytest.raises(NormrlError, match="other observation frame.*--egocentric"):
+        run_training(tiny(tmp_path / "ego", init_from=str(source), egocentric=True),
+                     progress=False)

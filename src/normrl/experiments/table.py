@@ -120,8 +120,9 @@ AIMS = {"transfer-yard": 0.80, "transfer-yard-5": 0.80, "transfer-yard-b2": 0.95
 """The evaluated adherence each trial of these settings is meant to reach."""
 _NOT_PAPER = Finding("not in the paper", None)
 # the sources: stores only (StoreVaried-v0: half the episodes' payments hand the item over),
-# Goods drawn from 9 items, and `near` at radius 1, so that the robot sees when it may pay
-_SOURCE: tuple[tuple[str, Any], ...] = (("near_radius", 1),)
+# Goods drawn from 9 items, `near` at radius 1, so that the robot sees when it may pay, and
+# egocentric observations, so that no way learned in the store's map is "up" in another
+_SOURCE: tuple[tuple[str, Any], ...] = (("near_radius", 1), ("egocentric", True))
 # the 5-norm store learns slowly at the fast preset; Exp 4's more gradient steps per sample
 # and step penalty (notes/exp4-adherence.md) with the fast preset's network. Its store
 # (StoreVariedExit-v0) also moves the door and restocks picked items in half the episodes:

@@ -65,6 +65,18 @@ def steps_to_threshold(rows: list[dict], seed: int, min_episodes: float,
     return None
 
 
+def check_frame(config: TrainConfig) -> None:
+    """Refuse to fine-tune a policy in the other observation frame (the same size, so the
+    layout check lets it through)."""
+    from normrl.train.checkpoint import read_header
+
+    source = read_header(config.init_from)["config"]
+    if bool(source.get("egocentric", False)) != config.egocentric:
+        flag = "--egocentric" if config.egocentric else "--no-egocentric"
+        raise NormrlError(f"{config.init_from}: its policy was trained with the other "
+                          f"observation frame than this run's {flag}; pass the same")
+
+
 def run_training(config: TrainConfig, resume: bool = False, progress: bool | None = None,
                  stall_timeout: float = 1800.0,
                  checkpoint_seconds: float = CHECKPOINT_SECONDS) -> TrainResult:
@@ -104,6 +116,8 @@ def _run(config: TrainConfig, out: Path, resume: bool, progress: bool | None,
     trainer = trainer_for(config)
     keys = jax.vmap(lambda s: jax.random.PRNGKey(s))(np.arange(config.seeds) + config.seed)
 
+    if config.init_from and not resume:
+        check_frame(config)
     start = time.perf_counter()
     runners = init_vmapped(trainer, keys)
     if config.init_from and not resume:
