@@ -185,12 +185,3 @@ def test_the_exit_store_moves_the_door_and_restocks_in_half_the_episodes():
         assert float(getattr(params, name)) == changed.get(name, default)
         assert float(getattr(plain, name)) == default
     assert float(make("StoreVariedExit-v0", door_rate=0.0)[1].door_rate) == 0.0
-
-
-def test_the_band_store_walls_the_top_band_and_rides_the_items_in_half_the_episodes():
-    from normrl.envs.varied_store.env import RATES
-
-    _, params = make("StoreVariedBand-v0")
-    changed = {"barrier_rate": 0.5, "move_rate": 0.5}
-    for name, default in RATES.items():
-        assert float(getattr(params, name)) == changed.get(name, default)

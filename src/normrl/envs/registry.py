@@ -14,9 +14,6 @@ with the institution and grounding asked for. :func:`register` adds an id.
                           transfer to other domains
 ``StoreVariedExit-v0``    StoreVaried-v0 whose door moves and whose items are restocked
                           in half the episodes each (the 5-norm transfer source's)
-``StoreVariedBand-v0``    StoreVaried-v0 whose top shelf band is walled off but at one
-                          end and whose items ride along their rows, in half the episodes
-                          each (the 3-norm transfer source's)
 ``Market-v0``             Robby the buyer and Kobby the seller (paper Experiment 5; two
                           agents: PettingZoo, ``normrl.adapters.pettingzoo``)
 ========================  ==========================================================
@@ -128,9 +125,6 @@ REGISTRY: dict[str, EnvEntry] = {
     # the 5-norm transfer source's store: the way out after paying varies too
     "StoreVariedExit-v0": EnvEntry(_varied_store("StoreVariedExit-v0", door_rate=0.5,
                                                  restock_rate=0.5)),
-    # the 3-norm transfer source's store: a long wall to go round, items that ride by
-    "StoreVariedBand-v0": EnvEntry(_varied_store("StoreVariedBand-v0", barrier_rate=0.5,
-                                                 move_rate=0.5)),
     "Market-v0": EnvEntry(_market, "market", multi_agent=True),
 }
 ENV_IDS = tuple(k for k, e in REGISTRY.items() if not e.multi_agent)
