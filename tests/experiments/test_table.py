@@ -70,6 +70,8 @@ def test_the_transfer_settings_train_in_stores_only():
     b2 = BY_NAME["transfer-yard-b2"]
     assert (b2.env, b2.init_from, b2.budget(None)) == ("FactoryYard-v0", "transfer-source",
                                                        FINE_TUNE_STEPS)
+    # no absolute heading to carry over; B2 fine-tunes in the frame its source was trained in
+    assert all(dict(s.config)["egocentric"] for s in (*sources, b2))
     short = BY_NAME["exp4-B-abstract-short"]
     assert (short.env, short.institution, short.view, short.reward) == (
         "Store-v0", "store", "abstract", "restart_after_violation")
