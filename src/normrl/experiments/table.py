@@ -232,8 +232,9 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                                       "transfer-yard-b2"),
                "Policies trained only in stores where half the episodes' payments hand the "
                "item over (StoreVaried-v0; for 5 norms StoreVariedExit-v0, whose door also "
-               "moves and whose items are restocked), with near at radius 1 and Goods drawn "
-               "from 9 items, evaluated zero-shot in "
+               "moves and whose items are restocked), with near at radius 1, egocentric "
+               "observations (no absolute heading) and Goods drawn from 9 items, evaluated "
+               "zero-shot in "
                "FactoryYard-v0 (Goods = box1) with 3 and 5 norms, and fine-tuned there for "
                "200k steps (3 norms).",
                "not in the paper; the aim: at least 80% adherence zero-shot in every trial, "
