@@ -68,6 +68,7 @@ def steps_to_threshold(rows: list[dict], seed: int, min_episodes: float,
 def check_frame(config: TrainConfig) -> None:
     """Refuse to fine-tune a policy in the other observation frame (the same size, so the
     layout check lets it through)."""
+    # lazy: the normrl command starts without JAX
     from normrl.train.checkpoint import read_header
 
     source = read_header(config.init_from)["config"]
