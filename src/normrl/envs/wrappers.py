@@ -19,14 +19,35 @@ from normrl.envs import views
 from normrl.functional.base import Environment, Wrapper
 
 
+class ObservationWrapper(Wrapper):
+    """A wrapper that changes only the observation: planning, rendering and every attribute
+    it does not set itself (institution, domain, monitor, num_norms, num_agents, ...) are the
+    wrapped environment's."""
+
+    OWN: tuple[str, ...] = ("env",)
+
+    def plan(self, params, state):
+        return self.unwrapped.plan(params, self.unwrapped_state(state))
+
+    def render(self, state, extra: tuple[str, ...] = ()):
+        return self.unwrapped.render(self.unwrapped_state(state), extra)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in self.OWN:
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+
 class StackedState(NamedTuple):
     inner: Any  # the wrapped environment's state
     frames: jax.Array  # float32[stack, ..., D]: the last observations, oldest first
 
 
-class FrameStackObservation(Wrapper):
+class FrameStackObservation(ObservationWrapper):
     """Observations ``[..., stack * D]``: the last ``stack`` frames of the wrapped environment,
     oldest first, concatenated per agent. A new episode starts with its first frame repeated."""
+
+    OWN = ("env", "stack")
 
     def __init__(self, env: Environment, stack: int):
         if stack < 1:
@@ -54,27 +75,18 @@ class FrameStackObservation(Wrapper):
     def observation_size(self) -> int:
         return self.stack * self.env.observation_size
 
-    def plan(self, params, state: StackedState):
-        return self.unwrapped.plan(params, self.unwrapped_state(state))
-
-    def render(self, state: StackedState, extra: tuple[str, ...] = ()):
-        return self.unwrapped.render(self.unwrapped_state(state), extra)
-
-    def __getattr__(self, name: str) -> Any:
-        # institution, domain, monitor, num_norms, num_agents, ...: the wrapped env's
-        if name in ("env", "stack"):
-            raise AttributeError(name)
-        return getattr(self.env, name)
 
 
 class EgocentricState(NamedTuple):
     inner: Any  # the wrapped environment's state
 
 
-class EgocentricObservation(Wrapper):
+class EgocentricObservation(ObservationWrapper):
     """The observation in the agent's own frame: the heading's (sin, cos) are 0, and the last
     move (dy, dx) is given as (forward, right) along the heading. The rays already point
     around the heading, so nothing else tells the agent which way is north."""
+
+    OWN = ("env", "heading_at")
 
     def __init__(self, env: Environment):
         super().__init__(env)
@@ -100,13 +112,3 @@ class EgocentricObservation(Wrapper):
                                                                         params)
         return self._own_frame(obs), EgocentricState(inner), reward, terminated, truncated, info
 
-    def plan(self, params, state: EgocentricState):
-        return self.unwrapped.plan(params, self.unwrapped_state(state))
-
-    def render(self, state: EgocentricState, extra: tuple[str, ...] = ()):
-        return self.unwrapped.render(self.unwrapped_state(state), extra)
-
-    def __getattr__(self, name: str) -> Any:
-        if name in ("env", "heading_at"):
-            raise AttributeError(name)
-        return getattr(self.env, name)

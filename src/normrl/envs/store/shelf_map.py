@@ -22,7 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from normrl.envs.lattice import FREE, cast_rays
-from normrl.functional.base import Environment, Wrapper
+from normrl.envs.wrappers import ObservationWrapper
+from normrl.functional.base import Environment
 
 
 class MapState(NamedTuple):
@@ -53,9 +54,11 @@ def shelf_hits(world) -> np.ndarray:
     return shelf.astype(np.int32)
 
 
-class ShelfMapObservation(Wrapper):
+class ShelfMapObservation(ObservationWrapper):
     """Observations ``[D + 2 + 2 S]`` of a store (a world with a fixed ``layout``): the
     wrapped one, the robot's cell and the shelf map of the module docstring."""
+
+    OWN = ("env", "_hits", "_shape", "_shelves", "_tags", "_column")
 
     def __init__(self, env: Environment, art: str = "Goods"):
         super().__init__(env)
@@ -101,14 +104,3 @@ class ShelfMapObservation(Wrapper):
     def observation_size(self) -> int:
         return self.env.observation_size + 2 + 2 * self._shelves
 
-    def plan(self, params, state: MapState):
-        return self.unwrapped.plan(params, self.unwrapped_state(state))
-
-    def render(self, state: MapState, extra: tuple[str, ...] = ()):
-        return self.unwrapped.render(self.unwrapped_state(state), extra)
-
-    def __getattr__(self, name: str) -> Any:
-        # institution, domain, monitor, num_norms, num_agents, ...: the wrapped env's
-        if name in ("env", "_hits", "_shape", "_shelves", "_tags", "_column"):
-            raise AttributeError(name)
-        return getattr(self.env, name)
