@@ -204,3 +204,15 @@ def in_tree(src: str, code: str) -> dict[str, Any]:
         tail = "\n".join(out.stderr.strip().splitlines()[-5:])
         raise RuntimeError(f"the child run in {src} failed (exit {out.returncode}):\n{tail}")
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def alternate_trees(before_src: str, code: str, rounds: int) -> dict[str, list[dict[str, Any]]]:
+    """``code``'s JSON objects from ``rounds`` child processes of ``before_src`` and of this
+    checkout each, alternating (before, after, before, ...) so that a shared machine's load
+    falls on both alike: ``{"before": [...], "after": [...]}`` in run order."""
+    after_src = str(Path(__file__).resolve().parents[2])
+    runs: dict[str, list[dict[str, Any]]] = {"before": [], "after": []}
+    for _ in range(rounds):
+        for side, src in (("before", before_src), ("after", after_src)):
+            runs[side].append(in_tree(src, code))
+    return runs

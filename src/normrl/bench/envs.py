@@ -20,13 +20,12 @@ from __future__ import annotations
 import statistics
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 
-from normrl.bench.common import in_tree
+from normrl.bench.common import alternate_trees
 from normrl.bench.plain import wrapped
 from normrl.functional.base import batch_step_autoreset
 from normrl.envs.registry import make
@@ -179,24 +178,16 @@ def env_section(num_envs: int = 4096, steps: int = 200, repeats: int = 3,
     return figures
 
 
-def _child(src: str, env_id: str, num_envs: int, steps: int, repeats: int) -> float:
-    """Steps/s of ``env_id`` measured in a child process that imports normrl from ``src``."""
-    code = ("import json, sys; from normrl.bench.envs import env_throughput; "
-            f"print(json.dumps(env_throughput({env_id!r}, {num_envs}, {steps}, {repeats})))")
-    return in_tree(src, code)["steps_per_s"]
-
-
 def before_after(before_src: str, num_envs: int = 4096, steps: int = 200, repeats: int = 3,
                  rounds: int = 2, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Each lattice world of this checkout and of ``before_src``, alternating, best of
     ``rounds`` child processes each: ``{key: {before, after, ratio}}``."""
-    after_src = str(Path(__file__).resolve().parents[2])
     figures: dict[str, Any] = {}
     for key, env_id, _ in WRAPPED_WORLDS:
-        best = {"before": 0.0, "after": 0.0}
-        for _ in range(rounds):
-            for side, src in (("before", before_src), ("after", after_src)):
-                best[side] = max(best[side], _child(src, env_id, num_envs, steps, repeats))
+        code = ("import json, sys; from normrl.bench.envs import env_throughput; "
+                f"print(json.dumps(env_throughput({env_id!r}, {num_envs}, {steps}, {repeats})))")
+        runs = alternate_trees(before_src, code, rounds)
+        best = {side: max(r["steps_per_s"] for r in rs) for side, rs in runs.items()}
         figures[key] = dict(best, ratio=best["after"] / best["before"])
         log(f"{env_id:>15}: before {best['before']:>12,.0f}  after {best['after']:>12,.0f} "
             f"steps/s at {num_envs} envs, after / before {figures[key]['ratio']:.3f}")

@@ -17,10 +17,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-import statistics
-from pathlib import Path
-
-from normrl.bench.common import in_tree, median, timed
+from normrl.bench.common import alternate_trees, median, timed
 from normrl.functional.shield import step_keys
 from normrl.train import ppo
 from normrl.train.config import TrainConfig, with_preset
@@ -269,12 +266,8 @@ def before_after(before_src: str, env_id: str = "Store3-v0", updates: int = 8,
     checkout and of ``before_src``, alternating (before, after, before, ...): each side's
     figure is its best chunk over the rounds, ``ratio`` after / before of those, and
     ``round_ratios`` the same per round (a round: one child of each)."""
-    after_src = str(Path(__file__).resolve().parents[2])
     code = _TREE_CHILD.format(env_id=env_id, chunks=chunks, updates=updates)
-    runs: dict[str, list[dict[str, Any]]] = {"before": [], "after": []}
-    for _ in range(rounds):
-        for side, src in (("before", before_src), ("after", after_src)):
-            runs[side].append(in_tree(src, code))
+    runs = alternate_trees(before_src, code, rounds)
     best = {side: max(r["env_steps_per_s"] for r in rs) for side, rs in runs.items()}
     round_ratios = [a["env_steps_per_s"] / b["env_steps_per_s"]
                     for b, a in zip(runs["before"], runs["after"])]
@@ -285,7 +278,7 @@ def before_after(before_src: str, env_id: str = "Store3-v0", updates: int = 8,
         f"(rounds: {', '.join(f'{r:.2f}' for r in round_ratios)})")
     return {"env": env_id, "trials": trials, "updates_per_chunk": updates, "chunks": chunks,
             "rounds": rounds, **best, "ratio": best["after"] / best["before"],
-            "round_ratios": round_ratios, "median_round_ratio": statistics.median(round_ratios),
+            "round_ratios": round_ratios, "median_round_ratio": median(round_ratios),
             "runs": runs}
 
 
