@@ -89,7 +89,6 @@ class TrainConfig:
     shelf_map: bool = False
     """Store, abstract view: add the robot's cell and which shelf cells its rays showed it this
     episode, and which showed the Goods (a memory of the search, not the paper's input)."""
-    """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     reset_ratio: int = 1
     """Fresh episodes drawn per step = num_envs / reset_ratio, shared among ended ones (1: exact)."""
     log_every: int = 10
