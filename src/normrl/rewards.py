@@ -16,9 +16,20 @@ reward per agent and whether the episode should end:
   episode (the step of the violation included); plus the adherence reward.
 * ``restart_after_violation``: as ``stop_after_violation`` and also ends at the first violation.
 
-Every agent also gets ``-step_penalty`` each step. Multi-agent: the adherence reward goes
-to every agent grounded to some role; a norm's shaping reward goes to the agents grounded
-to the roles of that norm's triples (``Monitor.norm_agents``). The norm states may carry a
+Every agent also gets ``-step_penalty`` each step, and, with a potential weight ``c > 0``, the
+potential-based shaping of Ng, Harada & Russell (1999), which leaves the ranking of policies
+under the family's reward unchanged:
+
+    F(s, s') = discount * Phi(s') - Phi(s),   Phi(s) = c * (norms in f) / N,
+
+where ``discount`` is the learner's discount and ``Phi`` of a terminal state is 0: the step's
+reward holds ``discount * Phi(s') - Phi(s)``, and whoever ends the episode by termination (not
+by a time limit, which bootstraps) takes back ``discount * Phi(s')`` with :func:`at_termination`.
+``c = 0`` (the default) gives the rewards without it, bit for bit.
+
+Multi-agent: the adherence reward goes to every agent grounded to some role; a norm's shaping
+reward, and its share of ``Phi``, go to the agents grounded to the roles of that norm's triples
+(``Monitor.norm_agents``). The norm states may carry a
 leading batch axis (``ns[E, N]``), which the NumPy wrappers use to step many environments.
 """
 
@@ -43,10 +54,13 @@ class RewardParams(NamedTuple):
     table: Any  # float32[N, 3, 3]: reward of each (from, to) transition per norm
     adherence_reward: Any  # float32
     step_penalty: Any  # float32
+    potential: Any = 0.0  # float32 c: the weight of the potential Phi = c * (norms in f) / N
+    discount: Any = 1.0  # float32: the discount of the potential-based shaping (the learner's)
 
     @classmethod
     def for_family(cls, family: str, num_norms: int, *, table=None,
                    adherence_reward: float = 1.0, step_penalty: float = STEP_PENALTY,
+                   potential: float = 0.0, discount: float = 1.0,
                    backend: str = "jax") -> RewardParams:
         """The parameters as arrays of ``backend`` ("jax" or "numpy")."""
         if family not in FAMILIES:
@@ -58,7 +72,8 @@ class RewardParams(NamedTuple):
         xp = namespace(backend)
         return cls(xp.asarray(FAMILIES.index(family), dtype=xp.int32), xp.asarray(table),
                    xp.asarray(adherence_reward, dtype=xp.float32),
-                   xp.asarray(step_penalty, dtype=xp.float32))
+                   xp.asarray(step_penalty, dtype=xp.float32),
+                   xp.asarray(potential, dtype=xp.float32), xp.asarray(discount, dtype=xp.float32))
 
 
 def default_table(num_norms: int, family: str = "transitions") -> np.ndarray:
@@ -113,7 +128,30 @@ def norm_reward(params: RewardParams, carry: RewardCarry, prev_ns: Any, ns: Any,
 
     shaping = xp.sum(per_norm[..., :, None] * norm_agents, axis=-2)
     bonus = xp.where(first_adherence, params.adherence_reward, 0.0)[..., None] * role_agents
-    reward = (shaping + bonus - params.step_penalty).astype(xp.float32)
+    shaped = shaping + bonus - params.step_penalty
+    reward = (shaped + params.discount * potential(params, ns, norm_agents, xp)
+              - potential(params, prev_ns, norm_agents, xp)).astype(xp.float32)
     restarts = family == FAMILIES.index("restart_after_violation")
     done = adheres | (restarts & violated_now)
     return RewardCarry(violated, carry.adhered | adheres), reward, done
+
+
+def potential(params: RewardParams, ns: Any, norm_agents: Any,
+              xp: ArrayNamespace | None = None):
+    """``Phi`` per agent, float32[..., A]: ``c`` times the share of the norms in f, counting
+    for each agent the norms whose shaping reward goes to it (``norm_agents`` bool[N, A])."""
+    xp = xp or jax_namespace()
+    fulfilled = ((ns == FULFILLED)[..., :, None] & norm_agents).astype(xp.float32)
+    count = xp.sum(fulfilled, axis=-2)
+    return params.potential * count / max(ns.shape[-1], 1)
+
+
+def at_termination(params: RewardParams, reward: Any, ns: Any, norm_agents: Any, terminated: Any,
+                   xp: ArrayNamespace | None = None):
+    """A step's reward (float32[..., A]) with ``Phi`` of the state it reached, ``ns``, set to 0
+    where the episode terminated (``terminated`` bool[...]); a time-limit truncation is not a
+    termination."""
+    xp = xp or jax_namespace()
+    taken_back = params.discount * potential(params, ns, norm_agents, xp)
+    ended = xp.asarray(terminated)[..., None]
+    return (reward - xp.where(ended, taken_back, 0.0)).astype(xp.float32)

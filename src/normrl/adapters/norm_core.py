@@ -22,10 +22,11 @@ import numpy as np
 from normrl.domain import ENTITY_KINDS, Domain
 from normrl.errors import LabelingError, TrajectoryError
 from normrl.monitor import Monitor, MonitorState, step_state
-from normrl.rewards import FAMILIES, RewardParams, norm_reward, reward_init
+from normrl.rewards import FAMILIES, RewardParams, at_termination, norm_reward, reward_init
 from normrl.semantics.automaton import leaves
 from normrl.semantics.reference import FULFILLED, STATE_LETTERS, VIOLATED
 from normrl.semantics.timeline import frame_from_atoms
+from normrl.semantics.xp import numpy_namespace
 from normrl.setting import Setting, resolve_setting  # noqa: F401 - the adapters import it from here
 
 NO_REWARD = "none"
@@ -193,6 +194,10 @@ class NormCore:
         if reward_params is None:
             reward_params = RewardParams.for_family(family, self.num_norms, backend=backend)
         self.params = RewardParams(*(xp.asarray(x) for x in reward_params))
+        # the termination's share of the potential-based shaping, on NumPy whatever the
+        # backend: it runs only where an episode terminates, outside the memoised step
+        self._ending = RewardParams(*(np.asarray(x) for x in self.params))
+        self.shapes_potential = reward != NO_REWARD and bool(self._ending.potential != 0)
         self.norm_agents = self.monitor.norm_agents(masks)
         role_agents = np.asarray(masks.role).any(axis=0)
         self.role_agents = xp.asarray(role_agents)
@@ -227,6 +232,22 @@ class NormCore:
         carry, reward, _ = norm_reward(self.params, carry, ns, ns_after, self.norm_agents,
                                        self.role_agents, self.xp)
         return (after.summaries, ns_after, final_after, carry), (ns_after, final_after, reward)
+
+    def at_termination(self, reward: Any, ns: Any, terminated: Any) -> np.ndarray:
+        """float32[..., A]: each agent's norm ``reward`` of a step into ``ns`` with ``Phi`` of
+        ``ns`` set to 0 where the episode ``terminated`` (:func:`normrl.rewards.at_termination`)."""
+        return at_termination(self._ending, np.asarray(reward, np.float32), np.asarray(ns),
+                              np.asarray(self.norm_agents), terminated, numpy_namespace())
+
+    def agent_at_termination(self, gained: Any, ns: Any, terminated: Any = True) -> Any:
+        """The wrapper's agent's norm reward ``gained`` (a float, or float32[E] with ``ns``
+        [E, N]) with ``Phi`` of ``ns`` set to 0 where the episode ``terminated``."""
+        if not self.shapes_potential:
+            return gained
+        gained = np.asarray(gained, np.float32)
+        reward = np.zeros(gained.shape + np.shape(self.norm_agents)[-1:], np.float32)
+        reward[..., self.agent] = gained
+        return self.at_termination(reward, ns, terminated)[..., self.agent]
 
     def key(self, labeling: Any, atoms: Any, step: int, episode: int) -> Hashable:
         """The labeling's output as a frame key: the index's fast path (:class:`AtomIndex`),

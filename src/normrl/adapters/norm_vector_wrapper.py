@@ -258,9 +258,11 @@ class NormVectorWrapper(gymnasium.vector.VectorWrapper):
             gained[restarting] = 0.0
             norms[3] &= live
         ns, cost, adheres, ends = norms
-        info = {**infos, "ns": ns, "cost": cost, "adheres": adheres, "norm_reward": gained}
         terminated = np.asarray(terminated, bool) | ends
         truncated = np.asarray(truncated, bool)
+        if terminated.any():  # Phi of a terminal state is 0
+            gained = core.agent_at_termination(gained, ns, terminated)
+        info = {**infos, "ns": ns, "cost": cost, "adheres": adheres, "norm_reward": gained}
         if self.record is not None or self.autoreset:
             done = terminated | truncated
             self._flush(done)

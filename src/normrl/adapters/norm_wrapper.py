@@ -143,8 +143,11 @@ class NormWrapper(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         self._t += 1
         if self.record is not None:
             self._keys.append(key)
-        info = StepInfo(info, **norms)
         terminated = bool(terminated) or ends
+        if terminated and core.shapes_potential:  # Phi of a terminal state is 0
+            gained = float(core.agent_at_termination(gained, ns))
+            norms = dict(norms, norm_reward=gained)
+        info = StepInfo(info, **norms)
         if terminated or truncated:
             self._flush()
         self._ns, self._last = ns, (obs, info)

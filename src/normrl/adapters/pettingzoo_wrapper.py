@@ -94,12 +94,18 @@ class NormParallelWrapper(BaseParallelWrapper):
         shared = core.info(ns, final, 0.0)
         ends = ((core.end_on_adherence and shared["adheres"])
                 or (core.end_on_violation and shared["cost"] > 0))
+        terminations = {a: bool(done) or ends for a, done in terminations.items()}
+        if core.shapes_potential and any(terminations.values()):  # Phi of a terminal state is 0
+            ended = core.at_termination(reward, ns, True)
+            reward = np.asarray(reward, np.float32).copy()
+            for a, index in self.index.items():
+                if terminations.get(a):
+                    reward[index] = ended[index]
         rewards, new_infos = dict(rewards), {}
         for a in rewards:
             gained = float(reward[self.index[a]]) if shaped and a in self.index else 0.0
             rewards[a] = float(rewards[a]) + gained
             new_infos[a] = {**infos.get(a, {}), **shared, "norm_reward": gained}
-        terminations = {a: bool(done) or ends for a, done in terminations.items()}
         return observations, rewards, terminations, truncations, new_infos
 
 

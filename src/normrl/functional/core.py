@@ -59,7 +59,7 @@ from normrl.functional.base import (
     split_step,
 )
 from normrl.grounding import Grounding, GroundingMasks
-from normrl.rewards import RewardCarry, RewardParams, norm_reward, reward_init
+from normrl.rewards import RewardCarry, RewardParams, at_termination, norm_reward, reward_init
 from normrl.monitor import Monitor, MonitorState
 from normrl.setting import resolve_setting
 from normrl.functional import institutions as several
@@ -301,11 +301,12 @@ class NormEnv(Wrapper):
         extra_ns = tuple(e[1] for e in extra)
         every_ns = several.joined((ns,) + extra_ns)
         all_masks = (masks,) + state.extra_masks
+        routing = several.norm_agents(self.monitors, all_masks)
         carry, norm, ends = norm_reward(params.reward, state.carry,
                                         several.joined((state.ns,) + state.extra_ns), every_ns,
-                                        several.norm_agents(self.monitors, all_masks),
-                                        several.role_agents(all_masks))
+                                        routing, several.role_agents(all_masks))
         terminated = terminated | ends
+        norm = at_termination(params.reward, norm, every_ns, routing, terminated)
         truncated = truncated & ~terminated
         state = NormState(inner=inner, masks=state.masks, monitor=monitor._replace(triples=()),
                           carry=carry, ns=ns, extra_masks=state.extra_masks,

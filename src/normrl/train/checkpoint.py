@@ -299,7 +299,8 @@ def _show(value: Any) -> str:
 COMPARED = {
     "network": ("hidden", "recurrent", "frame_stack", "observe_at", "egocentric", "shelf_map",
                 "view"),
-    "environment": ("env", "goods", "max_steps", "near_radius", "step_penalty", "reward"),
+    "environment": ("env", "goods", "max_steps", "near_radius", "step_penalty", "reward",
+                    "potential"),
     "institution": ("institution",),
 }
 

@@ -107,6 +107,8 @@ class TrainConfig:
     """Step size of the Lagrange multiplier's update from the episodes' mean cost."""
     novelty: float = 0.0
     """Exploration bonus: B / sqrt(n) added to each step's reward, n the trial's visits to its observation's hash (0: off)."""
+    potential: float = 0.0
+    """Potential-based shaping gamma * Phi(s') - Phi(s), Phi = C x (norms fulfilled) / N: denser rewards, same optimal policies (0: off)."""
 
     @property
     def batch_size(self) -> int:
@@ -147,6 +149,8 @@ class TrainConfig:
                               "--recurrent or them")
         if not (0.0 <= self.novelty < float("inf")):
             raise NormrlError(f"--novelty must be a finite number ≥ 0, got {self.novelty}")
+        if not (0.0 <= self.potential < float("inf")):
+            raise NormrlError(f"--potential must be a finite number ≥ 0, got {self.potential}")
         if self.shelf_map and self.frame_stack > 1:
             raise NormrlError("--shelf-map already remembers the search; drop --frame-stack")
         if self.recurrent < 0:

@@ -22,19 +22,24 @@ def make_env(config: TrainConfig):
     return _make_env(config.env, config.institution, config.view, config.reward, config.goods,
                      config.max_steps, config.frame_stack, config.step_penalty,
                      config.near_radius, config.observe_at, config.egocentric,
-                     config.shelf_map)
+                     config.shelf_map, config.potential,
+                     config.gamma if config.potential else 1.0)
 
 
 @lru_cache(maxsize=32)
 def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
-              near_radius, observe_at, egocentric=False, shelf_map=False):
+              near_radius, observe_at, egocentric=False, shelf_map=False, potential=0.0,
+              gamma=1.0):
     # lazy: the normrl command starts without JAX
     import jax.numpy as jnp
 
     env, params = make(env_id, institution=institution, view=view, reward=reward,
                        goods=list(goods) if goods else None, max_steps=max_steps,
                        near_radius=near_radius, observe_at=observe_at)
-    params = params.replace(reward=params.reward._replace(step_penalty=jnp.float32(step_penalty)))
+    # the potential-based shaping discounts with the trainer's gamma (data: no recompilation)
+    params = params.replace(reward=params.reward._replace(
+        step_penalty=jnp.float32(step_penalty), potential=jnp.float32(potential),
+        discount=jnp.float32(gamma)))
     if egocentric:
         # lazy: the normrl command starts without JAX
         from normrl.envs.wrappers import EgocentricObservation
