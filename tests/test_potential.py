@@ -103,6 +103,27 @@ def wrapper_rewards(potential, backend):
     return np.asarray(rewards, np.float32)
 
 
+def vector_rewards(potential, backend, num_envs=2):
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    from normrl.adapters.norm_vector_wrapper import NormVectorWrapper
+
+    params = RewardParams.for_family("adherence", len(INSTITUTION.norms), potential=potential,
+                                     discount=GAMMA, backend="numpy")
+    envs = SyncVectorEnv([GymCorridor] * num_envs, autoreset_mode=AutoresetMode.DISABLED)
+    env = NormVectorWrapper(envs, *setting_parts(), backend=backend, reward_params=params,
+                            labeling=lambda obs, actions, infos, env: [
+                                label(o, a, {}, env) for o, a in zip(obs, actions)])
+    env.reset(seed=0)
+    rewards, terminated = [], None
+    for action in ADHERENT:
+        _, reward, terminated, _, info = env.step(np.full(num_envs, action))
+        rewards.append(reward)
+        np.testing.assert_array_equal(info["norm_reward"], reward)
+    assert terminated.all()
+    return np.asarray(rewards, np.float32).T
+
+
 def test_every_backend_pays_the_same_shaping_and_a_new_c_does_not_recompile():
     env = normrl.wrap(Corridor(), INSTITUTION, DOMAIN, GROUNDING, labeling=labels)
     chex.clear_trace_counter()
@@ -111,6 +132,8 @@ def test_every_backend_pays_the_same_shaping_and_a_new_c_does_not_recompile():
     assert (shaped > plain).any() and shaped[-1] < plain[-1]  # paid on the way, taken back
     for backend in ("numpy", "jax"):
         np.testing.assert_allclose(wrapper_rewards(1.5, backend), shaped, atol=1e-6)
+        for rewards in vector_rewards(1.5, backend):
+            np.testing.assert_allclose(rewards, shaped, atol=1e-6)
     discounts = GAMMA ** np.arange(len(plain))
     np.testing.assert_allclose(discounts @ (shaped - plain), 0.0, atol=1e-5)  # Phi(s0) = 0
 

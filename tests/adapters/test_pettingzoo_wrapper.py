@@ -132,3 +132,25 @@ def test_norms_end_the_episode_for_every_agent_and_bad_labels_are_one_error():
     bad.reset(seed=0)
     with pytest.raises(LabelingError, match=r"unknown behavior \"x\""):
         bad.step({"buyer": 0, "seller": 0})
+
+
+def test_the_potential_follows_each_norms_agents_and_ends_at_zero():
+    """Phi (c = 1, discount 0.9) counts for each agent the norms routed to it; the step that
+    adheres terminates, so Phi there is 0 and the buyer's discounted shaping sums to 0."""
+    from normrl.rewards import RewardParams
+
+    paid = {}
+    for backend in ("numpy", "jax"):
+        params = RewardParams.for_family("adherence", 2, potential=1.0, discount=0.9,
+                                         backend="numpy")
+        env = wrapped(reward="adherence", reward_params=params, backend=backend)
+        env.reset(seed=0)
+        steps = [{"buyer": 1, "seller": 0}, {"buyer": 2, "seller": 0}, {"buyer": 0, "seller": 1}]
+        out = [env.step(actions) for actions in steps]
+        assert out[-1][4]["buyer"]["ns_letters"] == "ff" and all(out[-1][2].values())
+        paid[backend] = np.array([[o[1]["buyer"], o[1]["seller"]] for o in out])
+    np.testing.assert_allclose(paid["numpy"], paid["jax"], atol=1e-7)
+    shaping = paid["numpy"] + 1e-4 - np.array([[0, 0], [0, 0], [1, 1]])  # less the family's
+    np.testing.assert_allclose(shaping[:, 0], [0.9 * 0.5, 0.9 * 0.5 - 0.5, -0.5], atol=1e-6)
+    np.testing.assert_allclose(shaping[:, 1], 0.0, atol=1e-6)  # mustUse is the buyer's alone
+    assert 0.9 ** np.arange(3) @ shaping[:, 0] == pytest.approx(0.0, abs=1e-6)
