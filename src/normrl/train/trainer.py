@@ -86,7 +86,8 @@ def train(env, env_params, config: TrainConfig | None = None, seeds: int = 1):
     """Train PPO on any functional environment (for instance one :func:`normrl.wrap` made),
     every seed at once: ``(runners, metrics)``, each with a leading seed axis and the metrics
     with an update axis after it. The config's ``env``, ``institution``, ``view`` and such
-    are not read: the environment is the one given."""
+    are not read: the environment is the one given, and so are its reward parameters (set
+    ``env_params.reward``'s ``step_penalty``, ``potential`` and ``discount`` there)."""
     # lazy: the normrl command starts without JAX
     import jax
 
