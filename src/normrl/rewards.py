@@ -29,8 +29,8 @@ by a time limit, which bootstraps) takes back ``discount * Phi(s')`` with :func:
 
 Multi-agent: the adherence reward goes to every agent grounded to some role; a norm's shaping
 reward, and its share of ``Phi``, go to the agents grounded to the roles of that norm's triples
-(``Monitor.norm_agents``). The norm states may carry a
-leading batch axis (``ns[E, N]``), which the NumPy wrappers use to step many environments.
+(``Monitor.norm_agents``). The norm states may carry a leading batch axis (``ns[E, N]``),
+which the NumPy wrappers use to step many environments.
 """
 
 from __future__ import annotations
