@@ -166,10 +166,15 @@ def test_the_safe_settings_train_exp4s_store_with_the_fast_preset_for_1m_steps()
         assert (config.preset, config.total_steps, config.seeds) == ("fast", 1_000_000, 10)
     assert [(c.reward, c.shield, c.cost_limit) for c in configs.values()] == [
         ("restart_after_violation", False, ()), ("restart_after_violation", True, ()),
-        ("adherence", True, ()), ("adherence", False, (0.1,))]
+        ("adherence", True, ()), ("adherence", True, ()), ("adherence", False, (0.1,))]
     assert configs["safe-baseline"].num_envs == 128  # the fast preset's, nothing set over it
     assert (configs["shield-adherence"].entropy, configs["shield-adherence"].gamma) == (
         0.05, 0.999)
+    potential = configs["shield-adherence-potential"]
+    assert (potential.entropy, potential.gamma, potential.potential) == (0.05, 0.999, 1.0)
+    assert (potential.anneal_entropy, potential.anneal_lr) == (True, False)
+    assert (potential.num_envs, potential.minibatch_size) == (64, 256)
+    assert configs["shield-adherence"].potential == 0.0
     assert all(s.shielded_evaluation for s in SAFE_SETTINGS)
     assert reproduce.train_config(BY_NAME["exp4-B-abstract"]).preset == "paper"
 

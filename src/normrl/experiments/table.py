@@ -277,6 +277,15 @@ SAFE_ADHERENCE_SHIELD: tuple[tuple[str, Any], ...] = (("shield", True), ("entrop
 end of a whole adherent episode, hundreds of steps away in a random one; a stronger entropy
 bonus keeps the policy exploring until the first are found, and a longer horizon carries
 their reward back to the steps that led there (docs/experiments.md)."""
+SAFE_ADHERENCE_POTENTIAL: tuple[tuple[str, Any], ...] = SAFE_ADHERENCE_SHIELD + (
+    ("potential", 1.0), ("anneal_entropy", True), ("num_envs", 64), ("minibatch_size", 256),
+    ("anneal_lr", False))
+"""The adherence reward with the shield and potential-based shaping from the monitor (weight
+1, at most the reward for finishing, so that leaving still pays): its overrides of the fast
+preset. The shaping pays each step into a fulfilled norm and keeps the adherence reward's
+optimal policies; the entropy bonus annealed lets the policy sharpen, and 64 envs,
+minibatches of 256 and the learning rate held give more gradient steps per sample
+(notes/shield-adherence.md)."""
 _SAFE = Finding("not in the paper", None)
 
 
@@ -292,6 +301,8 @@ SAFE_SETTINGS: tuple[Training, ...] = (
     _safe("shield-restart", "restart_after_violation + shield", "restart_after_violation",
           shield=True),
     _safe("shield-adherence", "adherence + shield", "adherence", **dict(SAFE_ADHERENCE_SHIELD)),
+    _safe("shield-adherence-potential", "adherence + shield + potential", "adherence",
+          **dict(SAFE_ADHERENCE_POTENTIAL)),
     _safe("lagrangian-adherence", f"adherence + PPO-Lagrangian (cost limit {SAFE_COST_LIMIT})",
           "adherence", cost_limit=(SAFE_COST_LIMIT,)),
 )
