@@ -171,8 +171,8 @@ def test_the_safe_settings_train_exp4s_store_with_the_fast_preset_for_1m_steps()
     assert (configs["shield-adherence"].entropy, configs["shield-adherence"].gamma) == (
         0.05, 0.999)
     potential = configs["shield-adherence-potential"]
-    assert (potential.entropy, potential.gamma, potential.potential) == (0.05, 0.999, 1.0)
-    assert (potential.anneal_entropy, potential.anneal_lr) == (True, False)
+    assert (potential.entropy, potential.gamma, potential.potential) == (0.02, 0.999, 1.0)
+    assert (potential.lr, potential.anneal_entropy, potential.anneal_lr) == (2e-3, True, False)
     assert (potential.num_envs, potential.minibatch_size) == (64, 256)
     assert configs["shield-adherence"].potential == 0.0
     assert all(s.shielded_evaluation for s in SAFE_SETTINGS)

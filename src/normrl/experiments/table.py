@@ -277,15 +277,16 @@ SAFE_ADHERENCE_SHIELD: tuple[tuple[str, Any], ...] = (("shield", True), ("entrop
 end of a whole adherent episode, hundreds of steps away in a random one; a stronger entropy
 bonus keeps the policy exploring until the first are found, and a longer horizon carries
 their reward back to the steps that led there (docs/experiments.md)."""
-SAFE_ADHERENCE_POTENTIAL: tuple[tuple[str, Any], ...] = SAFE_ADHERENCE_SHIELD + (
-    ("potential", 1.0), ("anneal_entropy", True), ("num_envs", 64), ("minibatch_size", 256),
+SAFE_ADHERENCE_POTENTIAL: tuple[tuple[str, Any], ...] = (
+    ("shield", True), ("gamma", 0.999), ("potential", 1.0), ("entropy", 0.02),
+    ("anneal_entropy", True), ("num_envs", 64), ("minibatch_size", 256), ("lr", 2e-3),
     ("anneal_lr", False))
 """The adherence reward with the shield and potential-based shaping from the monitor (weight
 1, at most the reward for finishing, so that leaving still pays): its overrides of the fast
 preset. The shaping pays each step into a fulfilled norm and keeps the adherence reward's
-optimal policies; the entropy bonus annealed lets the policy sharpen, and 64 envs,
-minibatches of 256 and the learning rate held give more gradient steps per sample
-(notes/shield-adherence.md)."""
+optimal policies, so the policy no longer needs a strong entropy bonus to find the end; a
+weaker one, annealed, lets it sharpen, and 64 envs, minibatches of 256 and a higher learning
+rate, held, give more and larger gradient steps per sample (notes/shield-adherence.md)."""
 _SAFE = Finding("not in the paper", None)
 
 
