@@ -149,6 +149,7 @@ def test_report_safe_table_counts_violations_and_judges_a_shielded_setting_throu
             "0.35 (0.20-0.50) | 0.97 (0.95-1.00) |") in row
     assert "`shield-restart` Success (2/2)" in report  # judged through the shield it trained with
     assert "| safe-baseline | restart_after_violation, no shield (baseline) | not run |" in report
+    assert "| shield-adherence-potential | adherence + shield + potential | not run |" in report
 
 
 @pytest.mark.slow
