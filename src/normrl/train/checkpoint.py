@@ -28,7 +28,7 @@ import numpy as np
 
 from normrl._yaml import read_bounded
 from normrl.errors import NormrlError, did_you_mean
-from normrl.train.config import TrainConfig
+from normrl.train.config import TrainConfig, optional_type
 
 FORMAT = "normrl-checkpoint-1"
 HEADER = "header"
@@ -265,6 +265,8 @@ def config_from_json(data: Any, path: str, what: str, cls: type[NormrlError] = N
 
 
 def _fits(value: Any, hint: Any) -> bool:
+    if (inner := optional_type(hint)) is not None:
+        return value is None or _fits(value, inner)
     if get_origin(hint) is Literal:
         return value in get_args(hint) and type(value) is type(get_args(hint)[0])
     if get_origin(hint) is tuple:
@@ -280,6 +282,8 @@ def _fits(value: Any, hint: Any) -> bool:
 
 
 def _type_name(hint: Any) -> str:
+    if (inner := optional_type(hint)) is not None:
+        return f"{_type_name(inner)} or null"
     if get_origin(hint) is Literal:
         return "one of " + ", ".join(map(str, get_args(hint)))
     if get_origin(hint) is tuple:

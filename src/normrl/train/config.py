@@ -12,6 +12,7 @@ import dataclasses
 import inspect
 import json
 import math
+import types
 import typing
 from dataclasses import dataclass, fields
 from functools import cache
@@ -78,6 +79,13 @@ class TrainConfig:
     """Episode time limit."""
     step_penalty: float = 1e-4
     """Reward subtracted every step (docs/semantics.md §5: 1e-4); larger favours shorter episodes."""
+    late_fraction: float = 0.0
+    """Last part of training, as a fraction of the updates, in which --late-gamma and
+    --late-step-penalty apply: pressure on episode length once adherence is learned (0: none)."""
+    late_gamma: float | None = None
+    """Discount factor in the late part of training (None: --gamma)."""
+    late_step_penalty: float | None = None
+    """Step penalty in the late part of training (None: --step-penalty)."""
     near_radius: int = 2
     """Chebyshev radius of the "near" state variable and observation (1: as small as "at")."""
     observe_at: bool = False
@@ -120,6 +128,11 @@ class TrainConfig:
     def num_minibatches(self) -> int:
         return max(1, self.batch_size // self.minibatch_size)
 
+    @property
+    def late_start(self) -> int:
+        """The first update of the late part (num_updates where there is none)."""
+        return self.num_updates - round(self.late_fraction * self.num_updates)
+
     def validate(self) -> TrainConfig:
         for name in ("seeds", "total_steps", "num_envs", "num_steps", "minibatch_size", "epochs",
                      "max_steps", "log_every", "checkpoint_every", "reset_ratio", "frame_stack",
@@ -133,6 +146,7 @@ class TrainConfig:
         if not (0.0 <= self.step_penalty < float("inf")):
             raise NormrlError(f"--step-penalty must be a finite number ≥ 0, got "
                               f"{self.step_penalty}")
+        check_late(self)
         if not self.hidden:
             raise NormrlError("--hidden needs at least one layer size")
         if any(size < 1 for size in self.hidden):
@@ -179,6 +193,27 @@ class TrainConfig:
             raise NormrlError(f"unknown config field '{sorted(unknown)[0]}'")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
         return cls(**values).validate()
+
+
+def check_late(config: TrainConfig) -> None:
+    """One error for a late part of training that is out of range or changes nothing."""
+    if not (0.0 <= config.late_fraction <= 1.0):
+        raise NormrlError(f"--late-fraction must be a fraction of the updates from 0 to 1, got "
+                          f"{config.late_fraction}")
+    late = {"--late-gamma": config.late_gamma, "--late-step-penalty": config.late_step_penalty}
+    given = [flag for flag, value in late.items() if value is not None]
+    if config.late_fraction > 0 and not given:
+        raise NormrlError("--late-fraction needs --late-gamma or --late-step-penalty (what "
+                          "changes in the late part)")
+    if given and config.late_fraction == 0:
+        raise NormrlError(f"{given[0]} needs --late-fraction > 0 (the part of training it "
+                          "applies to)")
+    if config.late_gamma is not None and not (0.0 < config.late_gamma <= 1.0):
+        raise NormrlError(f"--late-gamma must be a discount in (0, 1], got {config.late_gamma}")
+    if config.late_step_penalty is not None and not (
+            0.0 <= config.late_step_penalty < float("inf")):
+        raise NormrlError(f"--late-step-penalty must be a finite number ≥ 0, got "
+                          f"{config.late_step_penalty}")
 
 
 def check_cost_limits(limits) -> None:
@@ -246,8 +281,18 @@ def add_dataclass_arguments(parser: argparse.ArgumentParser, cls: type,
             parser.add_argument(flag, type=element, nargs="*", default=None, help=help_text,
                                 metavar=element.__name__.upper())
         else:
+            hint = optional_type(hint) or hint
             parser.add_argument(flag, type=hint, default=None, help=help_text,
                                 metavar=hint.__name__.upper())
+
+
+def optional_type(hint: Any) -> type | None:
+    """X for a hint ``X | None``; None for any other hint."""
+    args = get_args(hint)
+    if get_origin(hint) in (typing.Union, types.UnionType) and len(args) == 2 \
+            and type(None) in args:
+        return next(a for a in args if a is not type(None))
+    return None
 
 
 def _effective_default(cls: type, f: dataclasses.Field, presets) -> str:

@@ -82,6 +82,9 @@ class IPPO:
         if config.novelty:
             raise NormrlError("--novelty is for single-agent training; the multi-agent "
                               "trainer (Exp 5) pays no exploration bonus")
+        if config.late_fraction:
+            raise NormrlError("--late-fraction is for single-agent training; the multi-agent "
+                              "trainer (Exp 5) keeps one discount and step penalty")
         if config.cost_limit:
             raise NormrlError("--cost-limit is for single-agent training: the market's costs "
                               "belong to the joint trajectory (equals binds both robots' acts), "

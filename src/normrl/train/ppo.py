@@ -33,7 +33,7 @@ from normrl.functional.base import batch_step_autoreset
 from normrl.envs.log import logged
 from normrl.functional.shield import Shield, norm_states, step_costs, step_keys
 from normrl.semantics.reference import FULFILLED, VIOLATED
-from normrl.train import lagrangian, masking, novelty
+from normrl.train import lagrangian, late, masking, novelty
 from normrl.train.advantages import gae  # noqa: F401 - ippo and ppo_recurrent import it from here
 from normrl.train.config import TrainConfig
 from normrl.train.networks import actor_critic, apply_mlp, init_actor_critic, init_mlp
@@ -79,6 +79,7 @@ class PPO:
         self.env = logged(env)
         self.env_params = env_params
         c = config
+        late.check_env_params(c, env_params, type(env).__name__)
         schedule = (optax.linear_schedule(c.lr, 0.0, c.num_updates * c.epochs * c.num_minibatches)
                     if c.anneal_lr else c.lr)
         self.optimizer = optax.flatten(optax.chain(optax.clip_by_global_norm(c.max_grad_norm),
@@ -145,8 +146,9 @@ class PPO:
         values = apply_mlp(runner.params["critic"], jnp.concatenate([batch.obs, runner.obs[None]]),
                            c.precision)[..., 0]
         batch, last_value = batch._replace(value=values[:-1]), values[-1]
-        advantages, targets = gae(batch, last_value, c.gamma, c.gae_lambda)
-        runner, batch, advantages = self._constrain(runner, stats, batch, advantages)
+        gamma = late.gamma_at(c, runner.update)
+        advantages, targets = gae(batch, last_value, gamma, c.gae_lambda)
+        runner, batch, advantages = self._constrain(runner, stats, batch, advantages, gamma)
         runner, losses = self._learn(runner, batch, advantages, targets)
         metrics = dict(update_metrics(stats, losses), **self._norm_metrics(runner, stats))
         return runner._replace(update=runner.update + 1), metrics
@@ -159,7 +161,9 @@ class PPO:
     def _env_step_costs(self, runner: Runner, stats: dict, key: jax.Array, action: jax.Array):
         """:meth:`_env_step` and the step's costs (float32[E, K] with --cost-limit, else ())."""
         obs, env_state, reward, terminated, truncated, info = batch_step_autoreset(
-            self.env, key, runner.env_state, action, self.env_params, self.config.reset_ratio)
+            self.env, key, runner.env_state, action,
+            late.env_params_at(self.config, self.env_params, runner.update),
+            self.config.reset_ratio)
         reward = _scalar_reward(reward).astype(jnp.float32)
         done = terminated | truncated
         stats = add_ended_episodes(stats, info)
@@ -188,7 +192,7 @@ class PPO:
             step_keys(key, self.config.num_envs), runner.env_state, self.env_params)
         return mask, dict(stats, shield_fallbacks=stats["shield_fallbacks"] + fallback.sum())
 
-    def _constrain(self, runner: Runner, stats: dict, batch: Transition, advantages):
+    def _constrain(self, runner: Runner, stats: dict, batch: Transition, advantages, gamma):
         """PPO-Lagrangian (--cost-limit): the multiplier updated from the episodes that ended,
         the cost critic's targets in the batch, the penalised advantages."""
         if self.cost_weights is None:
@@ -197,7 +201,7 @@ class PPO:
         values = apply_mlp(runner.params["cost_critic"],
                            jnp.concatenate([batch.obs, runner.obs[None]]), c.precision)
         cost_adv, cost_targets = lagrangian.cost_gae(batch.cost, values[:-1], batch.done,
-                                                     values[-1], c.gamma, c.gae_lambda)
+                                                     values[-1], gamma, c.gae_lambda)
         episodes = stats["episodes"]
         multiplier = lagrangian.update_multiplier(
             runner.constraint.multiplier, stats["cost"] / jnp.maximum(episodes, 1.0),

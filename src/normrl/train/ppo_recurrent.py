@@ -12,6 +12,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from normrl.train import late
 from normrl.train.networks import (
     init_recurrent_actor_critic,
     policy_step,
@@ -57,7 +58,8 @@ class RecurrentPPO(PPO):
         (runner, stats), batch = jax.lax.scan(one_step, (runner, self._zero_stats()), None,
                                               c.num_steps)
         _, last_value, _ = policy_step(runner.params, runner.obs, runner.memory, c.precision)
-        advantages, targets = gae(batch, last_value, c.gamma, c.gae_lambda)
+        advantages, targets = gae(batch, last_value, late.gamma_at(c, runner.update),
+                                  c.gae_lambda)
         runner, losses = self._learn_sequences(runner, batch, advantages, targets, start_memory)
         return runner._replace(update=runner.update + 1), update_metrics(stats, losses)
 

@@ -29,12 +29,12 @@ def make_env(config: TrainConfig):
 def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
               near_radius, observe_at, egocentric=False, shelf_map=False):
     # lazy: the normrl command starts without JAX
-    import jax.numpy as jnp
+    from normrl.train.late import with_step_penalty
 
     env, params = make(env_id, institution=institution, view=view, reward=reward,
                        goods=list(goods) if goods else None, max_steps=max_steps,
                        near_radius=near_radius, observe_at=observe_at)
-    params = params.replace(reward=params.reward._replace(step_penalty=jnp.float32(step_penalty)))
+    params = with_step_penalty(params, step_penalty)
     if egocentric:
         # lazy: the normrl command starts without JAX
         from normrl.envs.wrappers import EgocentricObservation
