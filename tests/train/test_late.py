@@ -109,3 +109,15 @@ def test_the_late_settings_are_recorded_and_read_back():
 def test_the_multi_agent_trainer_refuses_a_late_part():
     with pytest.raises(NormrlError, match="--late-fraction is for single-agent training"):
         IPPO(late(late_gamma=0.9), None, None)
+
+
+def test_the_cli_refuses_a_late_part_in_one_line(tmp_path, capsys):
+    from normrl.cli import main
+
+    status = main(["train", "--late-gamma", "0.9", "--out", str(tmp_path / "run")])
+    captured = capsys.readouterr()
+    assert status == 2 and captured.out == ""
+    assert captured.err.splitlines() == [
+        "normrl: error: --late-gamma needs --late-fraction > 0 (the part of training it "
+        "applies to)"]
+    assert not (tmp_path / "run").exists()
