@@ -33,13 +33,16 @@ def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, 
     # lazy: the normrl command starts without JAX
     import jax.numpy as jnp
 
+    from normrl.train.late import with_step_penalty
+
     env, params = make(env_id, institution=institution, view=view, reward=reward,
                        goods=list(goods) if goods else None, max_steps=max_steps,
                        near_radius=near_radius, observe_at=observe_at)
-    # the potential-based shaping discounts with the trainer's gamma (data: no recompilation)
+    params = with_step_penalty(params, step_penalty)
+    # the potential-based shaping discounts with the trainer's gamma (data: no recompilation);
+    # a --late-gamma leaves it at the first gamma
     params = params.replace(reward=params.reward._replace(
-        step_penalty=jnp.float32(step_penalty), potential=jnp.float32(potential),
-        discount=jnp.float32(gamma)))
+        potential=jnp.float32(potential), discount=jnp.float32(gamma)))
     if egocentric:
         # lazy: the normrl command starts without JAX
         from normrl.envs.wrappers import EgocentricObservation
