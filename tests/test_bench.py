@@ -63,11 +63,20 @@ def test_missing_reelay_is_said_not_guessed(monkeypatch):
     assert "normrl[bench]" in versus_reelay(steps=10)["skipped"]
 
 
-def test_env_section_measures_every_environment():
+def test_env_section_measures_a_wrapped_world_beside_the_world_and_the_market(monkeypatch):
+    """Both ways the section measures, on the cheapest world of each (the full bench runs
+    every world of ``SETUPS`` the same way; compiling them all here would cost a minute)."""
+    from normrl.bench import envs
+
+    kept = {"store3", "market"}
+    monkeypatch.setattr(envs, "SETUPS", tuple(s for s in envs.SETUPS if s[0] in kept))
     env = run_bench(TINY, ("env",), log=lambda line: None)["env"]
-    for key in ("store", "store3", "factory", "market"):
+    assert set(env["runs"]) == kept
+    for key in kept:
         assert env[f"{key}_steps_per_s"] > 0
+    assert env["store3_world_steps_per_s"] > 0 and env["store3_wrapped_over_world"] > 0
     assert env["runs"]["market"]["agents"] == 2
+    assert env["plain_raw_steps_per_s"] > 0 and env["plain_wrapped_steps_per_s"] > 0
 
 
 def test_table_says_why_a_section_did_not_run():

@@ -90,10 +90,12 @@ SHARDED_RESUME = """
 
     def config(name):
         base = TrainConfig(env="Store3-v0", view="abstract", reward="restart_after_violation",
-                           total_steps=4 * 128 * 64, seeds=2, log_every=1, checkpoint_every=2,
+                           total_steps=4 * 16 * 16, seeds=2, log_every=1, checkpoint_every=2,
+                           num_envs=16, num_steps=16, minibatch_size=64, hidden=(16,),
                            out=f"{sys.argv[1]}/{name}")
         return with_preset(base, {"env", "view", "reward", "total_steps", "seeds", "out",
-                                  "log_every", "checkpoint_every"})
+                                  "log_every", "checkpoint_every", "num_envs", "num_steps",
+                                  "minibatch_size", "hidden"})
 
     whole = run_training(config("whole"), progress=False).summary
     calls, real_chunk = [0], ppo.train_chunk_vmapped
@@ -130,10 +132,12 @@ def test_a_run_split_over_two_devices_resumes_exactly_and_matches_one_device(tmp
     from normrl.train.run import run_training
 
     base = TrainConfig(env="Store3-v0", view="abstract", reward="restart_after_violation",
-                       total_steps=4 * 128 * 64, seeds=2, log_every=1, checkpoint_every=2,
+                       total_steps=4 * 16 * 16, seeds=2, log_every=1, checkpoint_every=2,
+                       num_envs=16, num_steps=16, minibatch_size=64, hidden=(16,),
                        out=str(tmp_path / "one-device"))
     one = run_training(with_preset(base, {"env", "view", "reward", "total_steps", "seeds",
-                                          "out", "log_every", "checkpoint_every"}),
+                                          "out", "log_every", "checkpoint_every", "num_envs",
+                                          "num_steps", "minibatch_size", "hidden"}),
                        progress=False)
     assert one.summary["devices"] == 1
     from normrl.train.metrics import read_metrics

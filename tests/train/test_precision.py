@@ -99,7 +99,8 @@ def test_auto_precision_is_resolved_and_recorded(tmp_path, monkeypatch):
 
     for native, expected in ((True, "bfloat16"), (False, "float32")):
         monkeypatch.setattr(networks, "native_bf16", lambda native=native: native)
-        config = TrainConfig(env="Store3-v0", preset="fast", seeds=1, total_steps=8192,
-                             out=str(tmp_path / expected), log_every=1)
+        config = TrainConfig(env="Store3-v0", preset="none", seeds=1, total_steps=2 * 8 * 16,
+                             num_envs=8, num_steps=16, minibatch_size=64, epochs=1,
+                             hidden=(16,), out=str(tmp_path / expected), log_every=1)
         result = run_training(config, progress=False)
         assert result.summary["config"]["precision"] == expected

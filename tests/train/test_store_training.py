@@ -153,10 +153,11 @@ def test_a_ragged_last_chunk_is_kept_out_of_the_throughput(tmp_path):
     the reported env steps/s after compilation must not count that compile. 25 updates in
     chunks of 8 run three chunks of 8 and one of 1; the first of each length compiles, so the
     figure counts the other two chunks' 16 updates, of every trial."""
-    seeds, per_update = 2, 64 * 32
-    summary = run_training(config(tmp_path, "ragged", total_steps=25 * per_update, num_envs=64,
-                                  num_steps=32, minibatch_size=1024, hidden=(16,), log_every=8,
-                                  checkpoint_every=1000, seeds=seeds), progress=False).summary
+    seeds, per_update = 2, 8 * 16
+    summary = run_training(config(tmp_path, "ragged", total_steps=25 * per_update, num_envs=8,
+                                  num_steps=16, minibatch_size=64, epochs=1, hidden=(16,),
+                                  log_every=8, checkpoint_every=1000, seeds=seeds),
+                           progress=False).summary
     assert summary["env_steps_per_seed"] == 25 * per_update
     assert summary["timed_env_steps"] == 16 * per_update * seeds
     assert summary["env_steps_per_second"] > 0 and summary["compile_seconds"] > 0
