@@ -145,9 +145,7 @@ class TrainConfig:
         if self.batch_size % self.minibatch_size:
             raise NormrlError(f"--minibatch-size {self.minibatch_size} must divide num_envs x "
                               f"num_steps = {self.batch_size}")
-        if not (0.0 <= self.step_penalty < float("inf")):
-            raise NormrlError(f"--step-penalty must be a finite number ≥ 0, got "
-                              f"{self.step_penalty}")
+        check_finite_nonnegative("--step-penalty", self.step_penalty)
         check_late(self)
         if not self.hidden:
             raise NormrlError("--hidden needs at least one layer size")
@@ -161,10 +159,8 @@ class TrainConfig:
         if self.recurrent and (self.shield or self.cost_limit):
             raise NormrlError("--shield and --cost-limit train a feed-forward policy; drop "
                               "--recurrent or them")
-        if not (0.0 <= self.novelty < float("inf")):
-            raise NormrlError(f"--novelty must be a finite number ≥ 0, got {self.novelty}")
-        if not (0.0 <= self.potential < float("inf")):
-            raise NormrlError(f"--potential must be a finite number ≥ 0, got {self.potential}")
+        check_finite_nonnegative("--novelty", self.novelty)
+        check_finite_nonnegative("--potential", self.potential)
         if self.shelf_map and self.frame_stack > 1:
             raise NormrlError("--shelf-map already remembers the search; drop --frame-stack")
         if self.recurrent < 0:
@@ -199,6 +195,12 @@ class TrainConfig:
         return cls(**values).validate()
 
 
+def check_finite_nonnegative(flag: str, value: float) -> None:
+    """One error for a flag's value that is not a finite number ≥ 0 (NaN included)."""
+    if not (0.0 <= value < float("inf")):
+        raise NormrlError(f"{flag} must be a finite number ≥ 0, got {value}")
+
+
 def check_late(config: TrainConfig) -> None:
     """One error for a late part of training that is out of range or changes nothing."""
     if not (0.0 <= config.late_fraction <= 1.0):
@@ -214,10 +216,8 @@ def check_late(config: TrainConfig) -> None:
                           "applies to)")
     if config.late_gamma is not None and not (0.0 < config.late_gamma <= 1.0):
         raise NormrlError(f"--late-gamma must be a discount in (0, 1], got {config.late_gamma}")
-    if config.late_step_penalty is not None and not (
-            0.0 <= config.late_step_penalty < float("inf")):
-        raise NormrlError(f"--late-step-penalty must be a finite number ≥ 0, got "
-                          f"{config.late_step_penalty}")
+    if config.late_step_penalty is not None:
+        check_finite_nonnegative("--late-step-penalty", config.late_step_penalty)
 
 
 def check_cost_limits(limits) -> None:
