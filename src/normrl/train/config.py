@@ -92,6 +92,9 @@ class TrainConfig:
     """End the observation with "at" (distance 1) per art: a larger input, not the paper's."""
     egocentric: bool = False
     """Observe no absolute heading: 0 in its place, and the last move as (forward, right)."""
+    navigation: bool = False
+    """Abstract view: add one "approach <Art>" action per art, a step along a shortest path to
+    the nearest object of that art (a navigation skill that knows the map, not the paper's)."""
     frame_stack: int = 1
     """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     shelf_map: bool = False
@@ -161,6 +164,9 @@ class TrainConfig:
                               "--recurrent or them")
         check_finite_nonnegative("--novelty", self.novelty)
         check_finite_nonnegative("--potential", self.potential)
+        if self.navigation and self.view != "abstract":
+            raise NormrlError("--navigation adds one action per art of the institution: it "
+                              "needs --view abstract")
         if self.shelf_map and self.frame_stack > 1:
             raise NormrlError("--shelf-map already remembers the search; drop --frame-stack")
         if self.recurrent < 0:

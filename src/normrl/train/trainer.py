@@ -23,13 +23,13 @@ def make_env(config: TrainConfig):
                      config.max_steps, config.frame_stack, config.step_penalty,
                      config.near_radius, config.observe_at, config.egocentric,
                      config.shelf_map, config.potential,
-                     config.gamma if config.potential else 1.0)
+                     config.gamma if config.potential else 1.0, config.navigation)
 
 
 @lru_cache(maxsize=32)
 def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
               near_radius, observe_at, egocentric=False, shelf_map=False, potential=0.0,
-              gamma=1.0):
+              gamma=1.0, navigation=False):
     # lazy: the normrl command starts without JAX
     import jax.numpy as jnp
 
@@ -43,6 +43,14 @@ def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, 
     # a --late-gamma leaves it at the first gamma
     params = params.replace(reward=params.reward._replace(
         potential=jnp.float32(potential), discount=jnp.float32(gamma)))
+    if navigation:
+        # lazy: the normrl command starts without JAX
+        from normrl.envs.navigation import NavigationActions
+
+        try:
+            env = NavigationActions(env)
+        except ValueError as exc:
+            raise NormrlError(f"--navigation: {exc}") from None
     if egocentric:
         # lazy: the normrl command starts without JAX
         from normrl.envs.wrappers import EgocentricObservation

@@ -140,6 +140,19 @@ class FactoryYardEnv(LatticeWorld[FactoryState, FactoryParams]):
     def cast_rays(self, codes, pos, heading):
         return cast_rays(self._rays, RAY_LENGTH, codes, pos, heading)
 
+    def navigation_map(self, state: FactoryState) -> tuple[jax.Array, jax.Array]:
+        """``(walkable bool[H, W], objects bool[O, H, W])``: where Forky may go and where each
+        object is (a box type on every belt cell that carries one; :mod:`normrl.envs.navigation`)."""
+        boxes = self.belt_boxes(state)
+        kinds = boxes[None, :] == jnp.arange(1, len(BOXES) + 1)[:, None]  # [3, L]
+        height, width = self._base.shape
+        on_belt = jnp.zeros((len(BOXES), height, width), bool).at[
+            :, self._belt[:, 0], self._belt[:, 1]].set(kinds)
+        fixed = jnp.zeros((len(FIXED_OBJECTS), height, width), bool).at[
+            jnp.arange(len(FIXED_OBJECTS)), self._fixed_cells[:, 0],
+            self._fixed_cells[:, 1]].set(True)
+        return self._base == FREE, jnp.concatenate([on_belt, fixed])
+
     def relations(self, state: FactoryState, params: FactoryParams):
         boxes = self.belt_boxes(state)
         belt_distance = chebyshev(self._belt, state.pos)  # [L]

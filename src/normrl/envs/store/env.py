@@ -160,6 +160,19 @@ class StoreEnv(LatticeWorld[StoreState, StoreParams]):
         return jnp.concatenate([state.item_cell, self._fixed_cells[:1],
                                 self.door_cell(state)[None]])
 
+    def navigation_map(self, state: StoreState) -> tuple[jax.Array, jax.Array]:
+        """``(walkable bool[H, W], objects bool[O, H, W])``: where Robby may go and where each
+        object is (:mod:`normrl.envs.navigation`)."""
+        height, width = self._base.shape
+        rows, cols = jnp.meshgrid(jnp.arange(height), jnp.arange(width), indexing="ij")
+        grid = jnp.stack([rows.ravel(), cols.ravel()], axis=1)
+        walkable = jax.vmap(lambda cell: self.is_free(state, cell))(grid).reshape(height, width)
+        cells = absent_to_outside(self.object_cells(state), self._base.shape)
+        count = cells.shape[0]
+        objects = jnp.zeros((count, height, width), bool).at[
+            jnp.arange(count), cells[:, 0], cells[:, 1]].set(True, mode="drop")
+        return walkable, objects
+
     def relations(self, state: StoreState, params: StoreParams):
         """``(at, near, has)`` bool[O] for Robby in ``state``."""
         cells = self.object_cells(state)
