@@ -185,3 +185,25 @@ def test_the_exit_store_moves_the_door_and_restocks_in_half_the_episodes():
         assert float(getattr(params, name)) == changed.get(name, default)
         assert float(getattr(plain, name)) == default
     assert float(make("StoreVariedExit-v0", door_rate=0.0)[1].door_rate) == 0.0
+
+
+def test_packed_shelves_put_the_items_side_by_side_in_random_order():
+    env, params = _make(pack_rate=1.0)
+    world = _world(env)
+    cells = world._shelves.shape[0]
+    orders = set()
+    for i in range(6):
+        _, state = env.jit_reset(jax.random.key(i), params)
+        shelf = np.asarray(state.inner.shelf)
+        start = shelf.min() if shelf.max() - shelf.min() < world.num_items else None
+        if start is None:  # the run wraps round from the last shelf cell to the first
+            start = int(np.setdiff1d(np.arange(cells), shelf).max()) + 1
+        np.testing.assert_array_equal(np.sort((shelf - start) % cells),
+                                      np.arange(world.num_items))
+        np.testing.assert_array_equal(state.inner.item_cell, world._shelves[shelf])
+        orders.add(tuple(np.argsort((shelf - start) % cells)))
+    assert len(orders) > 1  # which item stands where is drawn
+    unpacked, up = _make(pack_rate=0.0)
+    _, state = unpacked.jit_reset(jax.random.key(0), up)
+    shelf = np.sort(np.asarray(state.inner.shelf))
+    assert np.any(np.diff(shelf) > 1)  # scattered, as in Store-v0

@@ -29,6 +29,10 @@ Environment card
                    ``restock_steps`` (10) steps later, so the Goods can be picked again
                    (after paying, with empty hands), as the yard's belt brings more boxes
                    of a kind
+  packed shelves   (``pack_rate``, 0) the items stand side by side, in random order, on
+                   consecutive shelf cells (in reading order, from a random one) instead
+                   of scattered, so an item's shelf neighbours are other items, as the
+                   boxes on the yard's belt are
   ===============  ==================================================================
 
   With every rate at 0 it is Store-v0, step for step. The defaults are those the transfer
@@ -49,7 +53,7 @@ import numpy as np
 from normrl.envs.lattice import RAY_LENGTH, RayCaster
 from normrl.envs.store import viewer
 from normrl.envs.store.env import StoreEnv
-from normrl.envs.store.generator import OBSTACLE
+from normrl.envs.store.generator import OBSTACLE, random_injection
 from normrl.envs.store.types import BACKWARD, FORWARD, LEFT, RIGHT, TRANSFER
 from normrl.envs.varied_store.planner import shortest_plan
 from normrl.envs.varied_store.types import VariedParams, VariedState
@@ -76,7 +80,7 @@ def shelf_successors(shelves: np.ndarray) -> np.ndarray:
 RATES: dict[str, float | int] = {
     "slow_rate": 0.0, "handover_rate": 0.5, "absent_rate": 0.0, "absent_steps": 100,
     "move_rate": 0.0, "move_every": 4, "door_rate": 0.0, "barrier_rate": 0.0,
-    "restock_rate": 0.0, "restock_steps": 10}
+    "restock_rate": 0.0, "restock_steps": 10, "pack_rate": 0.0}
 
 
 def door_cells(shape: tuple[int, int], door: tuple[int, int]) -> np.ndarray:
@@ -159,6 +163,16 @@ class VariedStoreEnv(StoreEnv):
                                              / open_cells.sum())]
         return barrier.astype(jnp.int32), jnp.where(blocked(pos), other, pos)
 
+    def _packed(self, key: jax.Array, params: VariedParams, shelf: jax.Array) -> jax.Array:
+        """The items' shelf cells: ``shelf`` as placed, or (packed shelves) the items in
+        random order on consecutive shelf cells from a random one."""
+        k_on, k_start, k_order = jax.random.split(key, 3)
+        cells = self._shelves.shape[0]
+        start = jax.random.randint(k_start, (), 0, cells)
+        order = random_injection(k_order, self.num_items, self.num_items)
+        packed = ((start + order) % cells).astype(jnp.int32)
+        return jnp.where(jax.random.uniform(k_on) < params.pack_rate, packed, shelf)
+
     def _item_cells(self, shelf, appear, gone, t):
         present = ~gone & (t >= appear)
         return jnp.where(present[:, None], self._shelves[shelf], -1)
@@ -167,6 +181,7 @@ class VariedStoreEnv(StoreEnv):
         base = super().start(key, params)
         shelf = jnp.argmax(jnp.all(base.item_cell[:, None, :] == self._shelves[None], axis=-1),
                            axis=1).astype(jnp.int32)  # the shelf cell of each placed item
+        shelf = self._packed(jax.random.fold_in(key, 5), params, shelf)
         k_slow, k_hand, k_absent, k_delay, k_move = jax.random.split(jax.random.fold_in(key, 1), 5)
         absent = jax.random.uniform(k_absent, (self.num_items,)) < params.absent_rate
         delay = jax.random.randint(k_delay, (self.num_items,), 1, params.absent_steps + 1)

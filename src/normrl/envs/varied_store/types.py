@@ -20,6 +20,7 @@ class VariedParams(StoreParams):
     barrier_rate: jax.Array  # float32: chance that the top shelf band is open at one end only
     restock_rate: jax.Array  # float32: chance that a picked item is put back on its shelf
     restock_steps: jax.Array  # int32: a picked item is back this many steps after the pick
+    pack_rate: jax.Array  # float32: chance that the items stand side by side on the shelves
 
 
 @chex.dataclass(frozen=True)
