@@ -155,3 +155,46 @@ def test_the_cli_refuses_navigation_in_the_standard_view_in_one_line(tmp_path, c
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "--navigation" in err[0], err
     assert not out.exists()
+
+
+def test_the_front_cell_is_what_the_middle_ray_sees_first_on_a_straight_heading():
+    from normrl.envs.navigation import FrontCellObservation
+
+    for env_id in ("Store-v0", "FactoryYard-v0"):
+        env, params = make(env_id, institution="store", view="abstract")
+        front = FrontCellObservation(env)
+        world = env.unwrapped
+        tags = front.observation_size - env.observation_size
+        assert tags == world.num_arts + 2
+        rays = world.NUM_RAYS
+        seen_diagonal_miss = False
+        reset, plain = jax.jit(front.reset), jax.jit(env.reset)
+        for i in range(40):
+            obs, state = reset(jax.random.key(i), params)
+            inner, ours = np.asarray(obs[:-tags]), np.asarray(obs[-tags:])
+            np.testing.assert_array_equal(inner, plain(jax.random.key(i), params)[0])
+            per_ray = inner[:rays * (tags + 2)].reshape(rays, tags + 2)
+            middle = per_ray[rays // 2]
+            adjacent = middle[-1] * 12.0 < 1.5  # hit at distance 1
+            heading = int(env.unwrapped_state(state).heading)
+            if heading % 2 == 0:
+                np.testing.assert_array_equal(ours, middle[:tags] if adjacent else 0.0)
+            elif ours.any() and not (adjacent and (middle[:tags] == ours).all()):
+                seen_diagonal_miss = True
+        assert seen_diagonal_miss or env_id == "Store-v0"
+
+
+def test_the_front_cell_names_the_box_a_lift_would_take():
+    from normrl.envs.navigation import FrontCellObservation
+
+    env, params = make("FactoryYard-v0", institution="store-basic", view="abstract")
+    front = FrontCellObservation(NavigationActions(env))
+    _, state = front.reset(jax.random.key(0), params)
+    world_state = front.unwrapped_state(state)
+    front_tags = jax.jit(front.front_tags)
+    boxes = np.asarray(env.unwrapped.belt_boxes(world_state))
+    for cell, kind in enumerate(boxes[:14]):  # belt cells from column 1, left to right
+        below = world_state.replace(pos=jnp.array([3, cell + 1]), heading=jnp.int32(0))
+        tags = np.asarray(front_tags(state.replace(inner=below)))
+        expected = [0, 0, 0, 1] if kind == 0 else ([1, 0, 0, 0] if kind == 1 else [0, 0, 1, 0])
+        np.testing.assert_array_equal(tags, expected)  # Goods | PayPlace | other item | obstacle

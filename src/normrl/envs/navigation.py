@@ -1,5 +1,6 @@
 """Navigation actions: one ``approach <Art>`` action per art of the institution, a skill that
-hides how the robot moves.
+hides how the robot moves; and the front cell, an observation of what an act on the object
+in front would use.
 
 An approach action takes one movement step (forward, backward, a turn, or a wait) along a
 shortest path of the world's floor to a cell beside the nearest object the episode's
@@ -12,9 +13,15 @@ view's actions, whose indices stay as they are::
     env = NavigationActions(normrl_env)      # actions: movement, acts, approach <Art>...
 
 The skill knows the map and where every object is now (a robot's navigation stack, not its
-ray sensor): a target that is held, absent or unreachable makes the action a wait. The
-world supplies :meth:`navigation_map` (floor cells and object cells); the single-agent
-lattice worlds (the stores and the factory yard) do.
+ray sensor): a target that is held, absent or unreachable makes the action a wait.
+
+:class:`FrontCellObservation` ends the observation with the tags of the cell in front (the
+view's ray tags; all 0 for floor). Picking, lifting and opening act on that cell, and the
+rays do not always show it: on a diagonal heading the middle ray meets the two cells beside
+it first, so with both full the robot cannot see what it would pick.
+
+Both read the world's ``navigation_map(state)`` (floor cells and object cells); the
+single-agent lattice worlds (the stores and the factory yard) have one.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from normrl.envs import views
 from normrl.envs.lattice import DIRECTIONS
 from normrl.functional.base import Environment, Wrapper
 
@@ -100,6 +108,14 @@ def _episode_masks(state: Any):
     return state.masks
 
 
+def _check_world(env: Environment, what: str):
+    world = env.unwrapped
+    if getattr(world, "AGENT_AXIS", False) or not hasattr(world, "navigation_map"):
+        raise ValueError(f"{world.name} has no navigation map: {what} need a single-agent "
+                         "lattice world (a store or the factory yard)")
+    return world
+
+
 class NavigationActions(Wrapper):
     """The wrapped environment with one ``approach <Art>`` action per art after its own (see
     the module's doc). The state, observation, rewards and everything else are the wrapped
@@ -107,10 +123,7 @@ class NavigationActions(Wrapper):
 
     def __init__(self, env: Environment):
         super().__init__(env)
-        world = env.unwrapped
-        if getattr(world, "AGENT_AXIS", False) or not hasattr(world, "navigation_map"):
-            raise ValueError(f"{world.name} has no navigation map: approach actions need a "
-                             "single-agent lattice world (a store or the factory yard)")
+        world = _check_world(env, "approach actions")
         if getattr(world, "view", None) != "abstract":
             raise ValueError("approach actions name the institution's arts: they need the "
                              "abstract view")
@@ -159,5 +172,62 @@ class NavigationActions(Wrapper):
 
     def __getattr__(self, name: str) -> Any:
         if name in ("env", "_moves", "_arts"):
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+
+class FrontCellObservation(Wrapper):
+    """The wrapped environment's observation followed by the tags of the cell in front (see
+    the module's doc): ``observation_size`` grows by the view's tag count, everything else
+    is the wrapped environment's."""
+
+    def __init__(self, env: Environment):
+        super().__init__(env)
+        world = _check_world(env, "front-cell observations")
+        self._tags = views.num_tags(world.view, len(world.domain.objects), world.num_arts)
+        self._dirs = jnp.asarray(DIRECTIONS, jnp.int32)
+        self.name = f"{env.name}, front cell"
+
+    @property
+    def observation_size(self) -> int:
+        return self.env.observation_size + self._tags
+
+    def unwrapped_state(self, state):
+        return self.env.unwrapped_state(state)
+
+    def front_tags(self, state) -> jax.Array:
+        """float32[T]: the tags of the cell in front in ``state``."""
+        world = self.env.unwrapped
+        world_state = self.env.unwrapped_state(state)
+        walkable, objects = world.navigation_map(world_state)
+        table = views.tag_table(world.view, _episode_masks(state), world._is_item,
+                                world.num_arts)  # [2 + O, T]: floor, obstacle, objects
+        height, width = walkable.shape
+        front = world_state.pos + self._dirs[world_state.heading]
+        inside = ((front >= 0) & (front < jnp.asarray([height, width]))).all()
+        y, x = jnp.clip(front[0], 0, height - 1), jnp.clip(front[1], 0, width - 1)
+        there = objects[:, y, x] & inside
+        tags = jnp.max(jnp.where(there[:, None], table[2:], 0.0), axis=0)
+        blocked = ~inside | (~walkable[y, x] & ~there.any())
+        return jnp.where(blocked, table[1], tags)
+
+    def reset(self, key, params):
+        obs, state = self.env.reset(key, params)
+        return jnp.concatenate([obs, self.front_tags(state)]), state
+
+    def step(self, key, state, action, params):
+        obs, state, reward, terminated, truncated, info = self.env.step(key, state, action,
+                                                                        params)
+        return (jnp.concatenate([obs, self.front_tags(state)]), state, reward, terminated,
+                truncated, info)
+
+    def plan(self, params, state):
+        return self.env.plan(params, state)
+
+    def render(self, state, extra: tuple[str, ...] = ()):
+        return self.env.render(state, extra)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in ("env", "_tags", "_dirs"):
             raise AttributeError(name)
         return getattr(self.env, name)

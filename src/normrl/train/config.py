@@ -95,6 +95,9 @@ class TrainConfig:
     navigation: bool = False
     """Abstract view: add one "approach <Art>" action per art, a step along a shortest path to
     the nearest object of that art (a navigation skill that knows the map, not the paper's)."""
+    observe_front: bool = False
+    """End the observation with the tags of the cell in front, which picking and lifting use
+    (the rays miss it on a diagonal heading when the cells beside it are full)."""
     frame_stack: int = 1
     """Observations per policy input: the last N, oldest first (1: the current one alone)."""
     shelf_map: bool = False

@@ -23,13 +23,14 @@ def make_env(config: TrainConfig):
                      config.max_steps, config.frame_stack, config.step_penalty,
                      config.near_radius, config.observe_at, config.egocentric,
                      config.shelf_map, config.potential,
-                     config.gamma if config.potential else 1.0, config.navigation)
+                     config.gamma if config.potential else 1.0, config.navigation,
+                     config.observe_front)
 
 
 @lru_cache(maxsize=32)
 def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, step_penalty,
               near_radius, observe_at, egocentric=False, shelf_map=False, potential=0.0,
-              gamma=1.0, navigation=False):
+              gamma=1.0, navigation=False, observe_front=False):
     # lazy: the normrl command starts without JAX
     import jax.numpy as jnp
 
@@ -51,6 +52,14 @@ def _make_env(env_id, institution, view, reward, goods, max_steps, frame_stack, 
             env = NavigationActions(env)
         except ValueError as exc:
             raise NormrlError(f"--navigation: {exc}") from None
+    if observe_front:
+        # lazy: the normrl command starts without JAX
+        from normrl.envs.navigation import FrontCellObservation
+
+        try:
+            env = FrontCellObservation(env)
+        except ValueError as exc:
+            raise NormrlError(f"--observe-front: {exc}") from None
     if egocentric:
         # lazy: the normrl command starts without JAX
         from normrl.envs.wrappers import EgocentricObservation
