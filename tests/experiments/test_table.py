@@ -73,7 +73,8 @@ def test_the_transfer_settings_train_in_stores_only():
     # no absolute heading to carry over; B2 fine-tunes in the frame its source was trained in
     assert all(dict(s.config)["egocentric"] for s in (*sources, b2))
     # the same navigation actions in the stores and the yard, so the action layout carries over
-    assert all(dict(s.config)["navigation"] for s in (*sources, b2))
+    assert all(dict(s.config)["navigation"] and dict(s.config)["observe_front"]
+               for s in (*sources, b2))
     short = BY_NAME["exp4-B-abstract-short"]
     assert (short.env, short.institution, short.view, short.reward) == (
         "Store-v0", "store", "abstract", "restart_after_violation")

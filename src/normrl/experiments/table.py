@@ -121,11 +121,13 @@ AIMS = {"transfer-yard": 0.80, "transfer-yard-5": 0.80, "transfer-yard-b2": 0.95
 _NOT_PAPER = Finding("not in the paper", None)
 # the sources: stores only (StoreVaried-v0: half the episodes' payments hand the item over),
 # Goods drawn from 9 items, `near` at radius 1, so that the robot sees when it may pay,
-# egocentric observations, so that no way learned in the store's map is "up" in another, and
+# egocentric observations, so that no way learned in the store's map is "up" in another,
 # navigation actions, so that how to get to an art's object (round shelves or a belt, with
-# slow moves) is a skill of the domain and not something the policy learns in one map
+# slow moves) is a skill of the domain and not something the policy learns in one map, and
+# the front cell observed, so that the robot sees what it would pick or lift (the rays miss
+# that cell on a diagonal heading beside a full belt, which made most wrong boxes)
 _SOURCE: tuple[tuple[str, Any], ...] = (("near_radius", 1), ("egocentric", True),
-                                        ("navigation", True))
+                                        ("navigation", True), ("observe_front", True))
 # the 5-norm store learns slowly at the fast preset; Exp 4's more gradient steps per sample
 # and step penalty (notes/exp4-adherence.md) with the fast preset's network. Its store
 # (StoreVariedExit-v0) also moves the door and restocks picked items in half the episodes:
@@ -237,7 +239,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
                "item over (StoreVaried-v0; for 5 norms StoreVariedExit-v0, whose door also "
                "moves and whose items are restocked), with near at radius 1, egocentric "
                "observations (no absolute heading), navigation actions (approach an art's "
-               "nearest object) and Goods drawn from 9 items, evaluated "
+               "nearest object), the front cell observed and Goods drawn from 9 items, "
+               "evaluated "
                "zero-shot in "
                "FactoryYard-v0 (Goods = box1) with 3 and 5 norms, and fine-tuned there for "
                "200k steps (3 norms).",
