@@ -135,3 +135,23 @@ def test_the_bound_is_below_the_greedy_searcher_and_its_costs_are_the_planners()
     assert exact and exact_more
     informed = float(len(graph.shelves))  # every cell at its own optimum: ratio 1
     assert informed < told_more <= rays <= greedy
+
+
+def test_wrong_lifts_counts_the_planners_one_take_of_the_goods_and_a_spinners_other_takes():
+    example = _load_example("wrong_lifts", ANALYSIS)
+    env, params = make_env(TrainConfig(env="Store3-v0", institution="store", view="abstract"))
+    episodes = 4
+    states = first_states(env, params, episodes, seed=0)
+    plans = [env.plan(params, jax.tree.map(lambda x, i=i: x[i], states)).actions
+             for i in range(episodes)]
+    table = np.zeros((episodes, max(map(len, plans))), dtype=np.int32)
+    for i, plan in enumerate(plans):
+        table[i, :len(plan)] = plan
+    _, counts = example.takes(env, params, plan_policy(table), episodes, seed=0)
+    np.testing.assert_array_equal(counts[:, 0].sum(axis=1), 1)  # the Goods, once
+    np.testing.assert_array_equal(counts[:, 1], 0)  # nothing else
+    right, get_goods = 3, env.action_names.index("GetGoods")
+    spin = lambda obs, key, t: jnp.full(obs.shape[0], jnp.where(t % 2 == 0, right, get_goods))
+    _, counts = example.takes(env, params, spin, 64, seed=0)
+    assert counts[:, 1].sum() > 0  # it takes whatever it faces
+    assert (counts.sum(axis=(1, 2)) <= 1).all()  # once: then its hands are full

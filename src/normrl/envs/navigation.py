@@ -101,7 +101,7 @@ def approach_move(walkable: jax.Array, targets: jax.Array, pos: jax.Array,
         jnp.int32)
 
 
-def _episode_masks(state: Any):
+def episode_masks(state: Any):
     """The episode's grounding, from the first state in the wrapper chain that keeps one."""
     while not (hasattr(state, "masks") and hasattr(state, "monitor")):
         state = state.inner
@@ -155,7 +155,7 @@ class NavigationActions(Wrapper):
         art = jnp.clip(action - own, 0, len(self._arts) - 1)
         world_state = self.env.unwrapped_state(state)
         walkable, objects = self.env.unwrapped.navigation_map(world_state)
-        grounded = _episode_masks(state).target[art].astype(bool)  # [O]: the art's objects
+        grounded = episode_masks(state).target[art].astype(bool)  # [O]: the art's objects
         targets = jnp.any(objects & grounded[:, None, None], axis=0)
         move = self._moves[approach_move(walkable, targets, world_state.pos,
                                          world_state.heading)]
@@ -200,7 +200,7 @@ class FrontCellObservation(Wrapper):
         world = self.env.unwrapped
         world_state = self.env.unwrapped_state(state)
         walkable, objects = world.navigation_map(world_state)
-        table = views.tag_table(world.view, _episode_masks(state), world._is_item,
+        table = views.tag_table(world.view, episode_masks(state), world._is_item,
                                 world.num_arts)  # [2 + O, T]: floor, obstacle, objects
         height, width = walkable.shape
         front = world_state.pos + self._dirs[world_state.heading]
