@@ -55,10 +55,11 @@ def test_approach_actions_come_after_the_wrapped_ones_which_pass_through():
         "approach Goods", "approach PayPlace", "approach ExitPlace")
     assert nav.num_actions == env.num_actions + 3
     key = jax.random.key(1)
-    _, state = nav.reset(key, params)
+    _, state = jax.jit(nav.reset)(key, params)
+    ours_step, their_step = jax.jit(nav.step), jax.jit(env.step)
     for action in range(env.num_actions):
-        ours = nav.step(key, state, jnp.int32(action), params)
-        theirs = env.step(key, state, jnp.int32(action), params)
+        ours = ours_step(key, state, jnp.int32(action), params)
+        theirs = their_step(key, state, jnp.int32(action), params)
         for a, b in zip(jax.tree.leaves(ours), jax.tree.leaves(theirs)):
             np.testing.assert_array_equal(a, b)
 
@@ -189,7 +190,7 @@ def test_the_front_cell_names_the_box_a_lift_would_take():
 
     env, params = make("FactoryYard-v0", institution="store-basic", view="abstract")
     front = FrontCellObservation(NavigationActions(env))
-    _, state = front.reset(jax.random.key(0), params)
+    _, state = jax.jit(front.reset)(jax.random.key(0), params)
     world_state = front.unwrapped_state(state)
     front_tags = jax.jit(front.front_tags)
     boxes = np.asarray(env.unwrapped.belt_boxes(world_state))
@@ -198,3 +199,18 @@ def test_the_front_cell_names_the_box_a_lift_would_take():
         tags = np.asarray(front_tags(state.replace(inner=below)))
         expected = [0, 0, 0, 1] if kind == 0 else ([1, 0, 0, 0] if kind == 1 else [0, 0, 1, 0])
         np.testing.assert_array_equal(tags, expected)  # Goods | PayPlace | other item | obstacle
+
+
+def test_approach_actions_for_some_arts_only():
+    env, params = make("Store-v0", institution="store", view="abstract")
+    full = NavigationActions(env)
+    some = NavigationActions(env, ("ExitPlace",))
+    assert some.action_names == env.action_names + ("approach ExitPlace",)
+    key = jax.random.key(2)
+    _, state = jax.jit(some.reset)(key, params)
+    np.testing.assert_array_equal(jax.jit(some.primitive)(state, jnp.int32(env.num_actions)),
+                                  jax.jit(full.primitive)(state, jnp.int32(env.num_actions + 2)))
+    with pytest.raises(ValueError, match="'Door' is not an art of Store"):
+        NavigationActions(env, ("Door",))
+    with pytest.raises(NormrlError, match="--approach .* add --navigation"):
+        TrainConfig(env="Store-v0", view="abstract", approach=("Goods",)).validate()

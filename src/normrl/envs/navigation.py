@@ -118,10 +118,10 @@ def _check_world(env: Environment, what: str):
 
 class NavigationActions(Wrapper):
     """The wrapped environment with one ``approach <Art>`` action per art after its own (see
-    the module's doc). The state, observation, rewards and everything else are the wrapped
+    the module's doc); ``arts`` (default: every art) names the arts that get one. The state, observation, rewards and everything else are the wrapped
     environment's; an approach action is performed as the movement action it chooses."""
 
-    def __init__(self, env: Environment):
+    def __init__(self, env: Environment, arts: tuple[str, ...] = ()):
         super().__init__(env)
         world = _check_world(env, "approach actions")
         if getattr(world, "view", None) != "abstract":
@@ -132,7 +132,13 @@ class NavigationActions(Wrapper):
         if missing:
             raise ValueError(f"{world.name} has no '{missing[0]}' action to navigate with")
         self._moves = jnp.asarray([names.index(m) for m in MOVES], jnp.int32)
-        self._arts = tuple(env.institution.arts)
+        known = tuple(env.institution.arts)
+        unknown = [a for a in arts if a not in known]
+        if unknown:
+            raise ValueError(f"'{unknown[0]}' is not an art of {env.institution.name} "
+                             f"({', '.join(known)})")
+        self._arts = tuple(arts) or known
+        self._art_index = jnp.asarray([known.index(a) for a in self._arts], jnp.int32)
         self.name = f"{env.name}, navigation"
 
     @property
@@ -152,7 +158,7 @@ class NavigationActions(Wrapper):
     def primitive(self, state, action: jax.Array) -> jax.Array:
         """The wrapped environment's action that ``action`` performs in ``state``."""
         own = self.env.num_actions
-        art = jnp.clip(action - own, 0, len(self._arts) - 1)
+        art = self._art_index[jnp.clip(action - own, 0, len(self._arts) - 1)]
         world_state = self.env.unwrapped_state(state)
         walkable, objects = self.env.unwrapped.navigation_map(world_state)
         grounded = episode_masks(state).target[art].astype(bool)  # [O]: the art's objects
@@ -171,7 +177,7 @@ class NavigationActions(Wrapper):
         return self.env.render(state, extra)
 
     def __getattr__(self, name: str) -> Any:
-        if name in ("env", "_moves", "_arts"):
+        if name in ("env", "_moves", "_arts", "_art_index"):
             raise AttributeError(name)
         return getattr(self.env, name)
 

@@ -95,6 +95,8 @@ class TrainConfig:
     navigation: bool = False
     """Abstract view: add one "approach <Art>" action per art, a step along a shortest path to
     the nearest object of that art (a navigation skill that knows the map, not the paper's)."""
+    approach: tuple[str, ...] = ()
+    """With --navigation: the arts that get an approach action (default: every art)."""
     observe_front: bool = False
     """End the observation with the tags of the cell in front, which picking and lifting use
     (the rays miss it on a diagonal heading when the cells beside it are full)."""
@@ -167,6 +169,9 @@ class TrainConfig:
                               "--recurrent or them")
         check_finite_nonnegative("--novelty", self.novelty)
         check_finite_nonnegative("--potential", self.potential)
+        if self.approach and not self.navigation:
+            raise NormrlError("--approach names the arts of the navigation actions; add "
+                              "--navigation")
         if self.navigation and self.view != "abstract":
             raise NormrlError("--navigation adds one action per art of the institution: it "
                               "needs --view abstract")
