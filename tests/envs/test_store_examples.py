@@ -20,6 +20,17 @@ def first_states(env, params, episodes, seed=0):
     return jax.jit(lambda params: initial_states(env, params, episodes, seed))(params)
 
 
+def planned_actions(env, params, episodes, seed=0) -> np.ndarray:
+    """int32[E, T]: the planner's action sequence for each evaluation episode (0-padded)."""
+    states = first_states(env, params, episodes, seed)
+    plans = [env.plan(params, jax.tree.map(lambda x, i=i: x[i], states)).actions
+             for i in range(episodes)]
+    table = np.zeros((episodes, max(map(len, plans))), dtype=np.int32)
+    for i, plan in enumerate(plans):
+        table[i, :len(plan)] = plan
+    return table
+
+
 def test_the_searchers_view_is_the_observations_and_it_finds_the_goods():
     example = _load_example("map_aware_search", ANALYSIS)
     env, params = make_env(TrainConfig(env="Store-v0", institution="store", view="abstract"))
@@ -51,12 +62,7 @@ def test_paying_distance_of_the_planner_is_one_transfer_from_next_to_the_registe
     example = _load_example("paying_distance", ANALYSIS)
     env, params = make_env(TrainConfig(env="Store3-v0", institution="store", view="abstract"))
     episodes = 4
-    states = first_states(env, params, episodes, seed=0)
-    plans = [env.plan(params, jax.tree.map(lambda x, i=i: x[i], states)).actions
-             for i in range(episodes)]
-    table = np.zeros((episodes, max(map(len, plans))), dtype=np.int32)
-    for i, plan in enumerate(plans):
-        table[i, :len(plan)] = plan
+    table = planned_actions(env, params, episodes)
     adheres, ns, distance, transfers = example.paying_distances(
         env, params, plan_policy(table), episodes, seed=0)
     assert adheres.all() and (ns == 1).all()
@@ -141,12 +147,7 @@ def test_wrong_lifts_counts_the_planners_one_take_of_the_goods_and_a_spinners_ot
     example = _load_example("wrong_lifts", ANALYSIS)
     env, params = make_env(TrainConfig(env="Store3-v0", institution="store", view="abstract"))
     episodes = 4
-    states = first_states(env, params, episodes, seed=0)
-    plans = [env.plan(params, jax.tree.map(lambda x, i=i: x[i], states)).actions
-             for i in range(episodes)]
-    table = np.zeros((episodes, max(map(len, plans))), dtype=np.int32)
-    for i, plan in enumerate(plans):
-        table[i, :len(plan)] = plan
+    table = planned_actions(env, params, episodes)
     _, counts = example.takes(env, params, plan_policy(table), episodes, seed=0)
     np.testing.assert_array_equal(counts[:, 0].sum(axis=1), 1)  # the Goods, once
     np.testing.assert_array_equal(counts[:, 1], 0)  # nothing else

@@ -116,10 +116,33 @@ def _check_world(env: Environment, what: str):
     return world
 
 
-class NavigationActions(Wrapper):
+class _SameState(Wrapper):
+    """A wrapper whose state is the wrapped environment's own (nothing is added to it), so
+    planning, rendering and every attribute it does not set are the wrapped one's."""
+
+    OWN: tuple[str, ...] = ("env",)
+
+    def unwrapped_state(self, state):
+        return self.env.unwrapped_state(state)
+
+    def plan(self, params, state):
+        return self.env.plan(params, state)
+
+    def render(self, state, extra: tuple[str, ...] = ()):
+        return self.env.render(state, extra)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in self.OWN:
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+
+class NavigationActions(_SameState):
     """The wrapped environment with one ``approach <Art>`` action per art after its own (see
     the module's doc); ``arts`` (default: every art) names the arts that get one. The state, observation, rewards and everything else are the wrapped
     environment's; an approach action is performed as the movement action it chooses."""
+
+    OWN = ("env", "_moves", "_arts", "_art_index")
 
     def __init__(self, env: Environment, arts: tuple[str, ...] = ()):
         super().__init__(env)
@@ -149,9 +172,6 @@ class NavigationActions(Wrapper):
     def action_names(self) -> tuple[str, ...]:
         return tuple(self.env.action_names) + tuple(f"approach {a}" for a in self._arts)
 
-    def unwrapped_state(self, state):
-        return self.env.unwrapped_state(state)
-
     def reset(self, key, params):
         return self.env.reset(key, params)
 
@@ -170,22 +190,14 @@ class NavigationActions(Wrapper):
     def step(self, key, state, action, params):
         return self.env.step(key, state, self.primitive(state, action), params)
 
-    def plan(self, params, state):
-        return self.env.plan(params, state)
-
-    def render(self, state, extra: tuple[str, ...] = ()):
-        return self.env.render(state, extra)
-
-    def __getattr__(self, name: str) -> Any:
-        if name in ("env", "_moves", "_arts", "_art_index"):
-            raise AttributeError(name)
-        return getattr(self.env, name)
 
 
-class FrontCellObservation(Wrapper):
+class FrontCellObservation(_SameState):
     """The wrapped environment's observation followed by the tags of the cell in front (see
     the module's doc): ``observation_size`` grows by the view's tag count, everything else
     is the wrapped environment's."""
+
+    OWN = ("env", "_tags", "_dirs")
 
     def __init__(self, env: Environment):
         super().__init__(env)
@@ -197,9 +209,6 @@ class FrontCellObservation(Wrapper):
     @property
     def observation_size(self) -> int:
         return self.env.observation_size + self._tags
-
-    def unwrapped_state(self, state):
-        return self.env.unwrapped_state(state)
 
     def front_tags(self, state) -> jax.Array:
         """float32[T]: the tags of the cell in front in ``state``."""
@@ -226,14 +235,3 @@ class FrontCellObservation(Wrapper):
                                                                         params)
         return (jnp.concatenate([obs, self.front_tags(state)]), state, reward, terminated,
                 truncated, info)
-
-    def plan(self, params, state):
-        return self.env.plan(params, state)
-
-    def render(self, state, extra: tuple[str, ...] = ()):
-        return self.env.render(state, extra)
-
-    def __getattr__(self, name: str) -> Any:
-        if name in ("env", "_tags", "_dirs"):
-            raise AttributeError(name)
-        return getattr(self.env, name)
