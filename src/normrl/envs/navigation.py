@@ -83,7 +83,7 @@ def approach_move(walkable: jax.Array, targets: jax.Array, pos: jax.Array,
     k = jnp.arange(8)
     forward_turns, backward_turns = _circular(k - heading), _circular(k + 4 - heading)
     turns = jnp.minimum(forward_turns, backward_turns)
-    best = jnp.argmin(ahead * 16 + turns)
+    best = jnp.argmin(ahead * 5 + turns)  # the nearest cell, then the fewest turns (≤ 2)
 
     def turn_to(direction):
         return jnp.where((direction - heading) % 8 < 4, MOVES.index("right"),
