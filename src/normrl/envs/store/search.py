@@ -3,7 +3,10 @@ a skill that knows the map but not where the items stand.
 
 A ``go to <Art>`` action takes one step (forward, backward, a turn, or a wait) on a
 shortest route, counted in the store's own steps (a turn is one), towards a pose from which
-the art's act uses its object: facing an item or the door, beside the register.
+the art's act uses its object: facing an item or the door, beside the register. Of those
+poses it walks to the one from which the rest of the way is shortest: the way to the art,
+then on to the register and door arts that the institution's ``before`` norms put after it
+(``before(GetGoods, Pay)`` sends the robot to the side of the Goods nearest the register).
 
 - The register and the door are on the map, so their art is approached at once.
 - An item is approached only once a ray of this episode has shown it on its shelf cell.
@@ -51,6 +54,8 @@ class SearchState(NamedTuple):
     open: jax.Array  # bool[A, S]: shelf cells that may still hold one of the art's items
     shown: jax.Array  # bool[A, S]: a ray showed one of the art's items on the shelf cell
     goal: jax.Array  # int32[A]: the pose each art's search walks to (-1: choose one)
+    onward: jax.Array  # int32[A, P]: from each pose, the fewest steps through the art's
+    #   register or door and the ones after it (0 for an art of items)
 
 
 class PoseGraph(NamedTuple):
@@ -90,13 +95,43 @@ def pose_graph(base: np.ndarray) -> PoseGraph:
     return PoseGraph(cells, index, successor, distance)
 
 
+def art_order(institution) -> tuple[np.ndarray, tuple[int, ...]]:
+    """(int32[A]: the art a ``before`` norm puts right after each art, -1 for none (the
+    first such norm; one that would close a cycle is left out); the arts in an order in which
+    each art's next one comes before it)."""
+    arts = institution.arts
+    after = np.full(len(arts), -1, np.int32)
+    for norm in institution.norms:
+        if norm.qualifier != "before" or len(norm.triples) != 2:
+            continue
+        first, then = (t.target for t in norm.triples)
+        if first not in arts or then not in arts or after[arts.index(first)] >= 0:
+            continue
+        art, nxt = arts.index(first), arts.index(then)
+        walk = nxt
+        while walk >= 0 and walk != art:
+            walk = after[walk]
+        if walk != art:
+            after[art] = nxt
+    order: list[int] = []
+
+    def visit(art: int) -> None:
+        if art >= 0 and art not in order:
+            visit(int(after[art]))
+            order.append(art)
+
+    for art in range(len(arts)):
+        visit(art)
+    return after, tuple(order)
+
+
 class SearchActions(ObservationWrapper):
     """The wrapped store with one ``go to <Art>`` action per art after its own (see the
     module's doc). Observations, rewards and everything else are the wrapped store's; a
     ``go to`` action is performed as the movement action it chooses."""
 
     OWN = ("env", "_graph", "_sees", "_front", "_shelf_cells", "_moves", "_chebyshev",
-           "_fixed", "_front_of_fixed")
+           "_fixed", "_front_of_fixed", "_next", "_order", "_fixed_uses")
 
     def __init__(self, env: Environment):
         super().__init__(env)
@@ -131,6 +166,8 @@ class SearchActions(ObservationWrapper):
         distance = np.max(np.abs(graph.cells - np.asarray(register)), axis=1)
         self._front_of_fixed = jnp.asarray(np.stack([  # [2, P]: the poses that use each
             distance == 1, np.all(front == np.asarray(door), axis=1)]), jnp.float32)
+        self._fixed_uses = int(np.asarray(self._front_of_fixed).sum())
+        self._next, self._order = art_order(env.institution)
         self.name = f"{env.name}, search"
 
     @property
@@ -189,9 +226,10 @@ class SearchActions(ObservationWrapper):
         pose = self._pose(self.env.unwrapped_state(state.inner))
         graph = self._graph
         goals, still = self._goals(state, art)
-        after = graph.distance[graph.successor[pose]]  # [4, P]
-        to_goal = jnp.min(jnp.where(goals[None], after, FAR), axis=1)
-        arrived = goals[pose]
+        onward = self._onward(state, art)
+        after = graph.distance[graph.successor[pose]].astype(jnp.int32)  # [4, P]
+        to_goal = jnp.min(jnp.where(goals[None], after + onward[None], FAR), axis=1)
+        arrived = self._arrived(state, art, goals, pose)
         approach = jnp.where(arrived, len(STEPS), jnp.argmin(to_goal))
 
         # searching: the pose with the most possible cells in sight per step, looking one
@@ -214,12 +252,42 @@ class SearchActions(ObservationWrapper):
         move = jnp.where(goals.any(), approach, search)
         return move, jnp.where(goals.any(), -1, goal)
 
+    def _onward(self, state: SearchState, art: jax.Array) -> jax.Array:
+        """int32[P]: the steps from each pose through the arts after ``art`` (0: none)."""
+        after = jnp.asarray(self._next)[art]
+        return jnp.where(after >= 0, state.onward[jnp.maximum(after, 0)], 0)
+
+    def _arrived(self, state: SearchState, art, goals, pose) -> jax.Array:
+        """Whether the robot stands where the art's act uses a known object, and where the
+        rest of the way is shortest."""
+        onward = self._onward(state, art)
+        rest = jnp.min(jnp.where(goals, self._graph.distance[pose].astype(jnp.int32) + onward,
+                                 FAR))
+        return goals[pose] & (onward[pose] <= rest)
+
     def arrived(self, state: SearchState) -> jax.Array:
-        """bool[A]: whether the robot stands where each art's act uses a known object."""
+        """bool[A]: whether the robot stands where each art's ``go to`` ends: where the art's
+        act uses a known object, at the pose from which the rest of the way is shortest."""
         pose = self._pose(self.env.unwrapped_state(state.inner))
         arts = jnp.arange(len(self.env.institution.arts))
         goals, _ = jax.vmap(self._goals, (None, 0))(state, arts)
-        return goals[:, pose]
+        return jax.vmap(self._arrived, (None, 0, 0, None))(state, arts, goals, pose)
+
+    def _onward_fields(self, inner) -> jax.Array:
+        """int32[A, P]: ``SearchState.onward`` of an episode (its grounding is data), the arts
+        after an art first: through the art's register or door poses, then on."""
+        grounded = self._arts_of(inner)
+        distance = self._graph.distance.astype(jnp.int32)
+        fields = [None] * len(self.env.institution.arts)
+        for art in self._order:
+            uses = grounded[art, self._fixed].astype(jnp.float32) @ self._front_of_fixed > 0
+            later = (fields[self._next[art]] if self._next[art] >= 0
+                     else jnp.zeros(distance.shape[0], jnp.int32))
+            (poses,) = jnp.nonzero(uses, size=self._fixed_uses, fill_value=-1)
+            rest = jnp.where(poses >= 0, later[jnp.maximum(poses, 0)], FAR)
+            field = jnp.min(distance[:, jnp.maximum(poses, 0)] + rest[None], axis=1)
+            fields[art] = jnp.where(uses.any(), field, 0)
+        return jnp.stack(fields)
 
     def _observe(self, obs, state: SearchState):
         return jnp.concatenate([obs, self.arrived(state).astype(obs.dtype)])
@@ -234,7 +302,8 @@ class SearchActions(ObservationWrapper):
         arts, shelves = len(self.env.institution.arts), self._sees.shape[1]
         open_, shown = self._look(inner, params, jnp.ones((arts, shelves), bool),
                                   jnp.zeros((arts, shelves), bool))
-        return SearchState(inner, open_, shown, jnp.full(arts, -1, jnp.int32))
+        return SearchState(inner, open_, shown, jnp.full(arts, -1, jnp.int32),
+                           self._onward_fields(inner))
 
     def reset(self, key, params):
         obs, inner = self.env.reset(key, params)
@@ -250,5 +319,5 @@ class SearchActions(ObservationWrapper):
         obs, inner, reward, terminated, truncated, info = self.env.step(key, state.inner,
                                                                         primitive, params)
         open_, shown = self._look(inner, params, state.open, state.shown)
-        state = SearchState(inner, open_, shown, goals)
+        state = SearchState(inner, open_, shown, goals, state.onward)
         return self._observe(obs, state), state, reward, terminated, truncated, info
