@@ -3,6 +3,7 @@ shelves without knowing where the items stand and then walk the shortest route t
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 
 import jax
@@ -13,7 +14,8 @@ import pytest
 from normrl.cli import main
 from normrl.envs.lattice import FREE
 from normrl.envs.registry import make
-from normrl.envs.store.search import SearchActions, pose_graph
+from normrl.envs.store.search import SearchActions, art_order, pose_graph
+from normrl.institution.model import Norm, Triple
 from normrl.train.evaluate import episode_keys, planner_optimum
 
 STAGES = (("GetGoods", "Goods"), ("Pay", "PayPlace"), ("Exit", "ExitPlace"))
@@ -95,37 +97,65 @@ def scripted(search, env):
 
 
 def test_going_to_each_art_in_turn_fulfils_every_norm_near_the_searchers_length():
+    """Every norm fulfilled; from the step at which a ray shows the Goods, the rest of the
+    episode is exactly as long as the planner's shortest from there."""
     env, params, search = _store()
     act = jax.vmap(scripted(search, env))
+    goods = env.institution.arts.index("Goods")
     episodes = 64
     keys, _ = episode_keys(0, episodes)  # normrl evaluate's episodes
+    batch = lambda mask, x: mask.reshape((-1,) + (1,) * (x.ndim - 1))
 
     @jax.jit
     def play():
         _, state = jax.vmap(search.reset, (0, None))(keys, params)
 
         def step(carry, key):
-            state, done, final, length = carry
+            state, done, final, length, sight, sighted = carry
             _, new, _, terminated, truncated, _ = jax.vmap(search.step, (0, 0, 0, None))(
                 jax.random.split(key, episodes), state, act(state), params)
             ended = ~done & (terminated | truncated)
             final = jnp.where(ended[:, None], new.inner.ns, final)
-            keep = lambda n, o: jnp.where(done.reshape((-1,) + (1,) * (n.ndim - 1)), o, n)
-            return (jax.tree.map(keep, new, state), done | ended, final,
-                    length + ~done), None
+            length = length + ~done
+            newly = (sighted < 0) & ~done & new.shown[:, goods].any(axis=-1)
+            sighted = jnp.where(newly, length, sighted)
+            sight = jax.tree.map(lambda n, o: jnp.where(batch(newly, n), n, o), new, sight)
+            keep = lambda n, o: jnp.where(batch(done, n), o, n)
+            return (jax.tree.map(keep, new, state), done | ended, final, length, sight,
+                    sighted), None
 
+        seen = jnp.where(state.shown[:, goods].any(axis=-1), 0, -1)
         init = (state, jnp.zeros(episodes, bool), state.inner.ns,
-                jnp.zeros(episodes, jnp.int32))
-        (_, done, final, length), _ = jax.lax.scan(step, init, jax.random.split(keys[0], 200))
-        return state, done, final, length
+                jnp.zeros(episodes, jnp.int32), state, seen)
+        (_, done, final, length, sight, sighted), _ = jax.lax.scan(
+            step, init, jax.random.split(keys[0], 200))
+        return state, done, final, length, sight, sighted
 
-    initial, done, final, length = play()
+    initial, done, final, length, sight, sighted = play()
     assert np.asarray(done).all()
     np.testing.assert_array_equal(np.asarray(final), 1)  # every norm fulfilled, every episode
-    ratio = np.asarray(length) / planner_optimum(search, params)(initial)
-    # the exact bound for any policy of this observation, and the greedy searcher's 1.42
-    # over 200 episodes (notes/exp4-length-bound.md)
+    optimum = planner_optimum(search, params)
+    length, sighted = np.asarray(length), np.asarray(sighted)
+    assert (sighted >= 0).all() and (sighted > 0).mean() > 0.5
+    np.testing.assert_array_equal(length - sighted, optimum(sight))
+    ratio = length / optimum(initial)
+    # above the exact bound for any policy of this observation; the rule takes 1.39 over
+    # 1,000 episodes (notes/exp4-short.md)
     assert 1.244 < ratio.mean() < 1.5
+
+
+def test_the_art_after_each_art_comes_from_the_before_norms():
+    env, _, _ = _store()
+    after, order = art_order(env.institution)
+    arts = env.institution.arts
+    assert [arts[a] if a >= 0 else None for a in after] == ["PayPlace", "ExitPlace", None]
+    assert order == (arts.index("ExitPlace"), arts.index("PayPlace"), arts.index("Goods"))
+    norm = Norm("before", (Triple("Buyer", "Exit", "ExitPlace"),
+                           Triple("Buyer", "GetGoods", "Goods")))
+    looped = dataclasses.replace(env.institution, norms=env.institution.norms + (norm,))
+    after, order = art_order(looped)
+    assert after[arts.index("ExitPlace")] == -1  # it would close a cycle
+    assert sorted(order) == [0, 1, 2]
 
 
 def test_the_search_does_not_know_where_the_goods_stand():
