@@ -175,6 +175,42 @@ def test_a_store_policy_is_evaluated_in_the_yard_and_listed_per_trial(first_run,
     assert f"≥ 0.80 in {met}/2 trials" in report
 
 
+@pytest.mark.slow
+def test_a_setting_judged_per_trial_plans_every_evaluation_episode(first_run, tmp_path):
+    """The budget plans a few episodes in all; a setting whose length is read per trial has
+    the planner solve all of them, and the report says how many each trial's ratio used."""
+    import dataclasses
+
+    from normrl.experiments.runner import Reproduce
+    from normrl.experiments.table import BY_NAME
+
+    out = tmp_path / "planned"
+    shutil.copytree(first_run[0], out)
+    runner = Reproduce(out, TINY, progress=False)
+    setting = dataclasses.replace(BY_NAME["exp2-abstract"], plan_every_episode=True)
+    assert runner._evaluate(setting, "exp2-abstract") == "evaluate"
+    evaluation = json.loads((out / "exp2-abstract" / "evaluation.json").read_text())
+    assert evaluation["plan"] == TINY.episodes * TINY.seeds != TINY.plan
+    assert evaluation["evaluation"]["planned"] == TINY.episodes * TINY.seeds
+    assert runner._evaluate(setting, "exp2-abstract") == "keep"
+    assert runner._evaluate(BY_NAME["exp2-abstract"], "exp2-abstract") == "evaluate"
+    evaluation = json.loads((out / "exp2-abstract" / "evaluation.json").read_text())
+    assert evaluation["evaluation"]["planned"] == TINY.plan
+
+
+def test_the_per_trial_table_says_how_many_episodes_each_ratio_planned(tmp_path):
+    directory = tmp_path / "exp4-B-abstract-search"
+    directory.mkdir()
+    trials = [{"adherence_rate": 1.0, "mean_length": 30.0, "length_ratio": ratio,
+               "norm_violation_rate": [0.0] * 5} for ratio in (1.4, 1.6)]
+    (directory / "evaluation.json").write_text(json.dumps(
+        {"evaluation": {"trials": trials, "planned": 200, "mean_optimal_length": 21.0}}))
+    rows = [line for line in write_report(tmp_path).read_text().splitlines()
+            if line.startswith("| exp4-B-abstract-search | ")][1:]  # after the setting's row
+    assert "| 1.40 (100 planned) | 1.13 (bound 1.244) |" in rows[0]
+    assert "| 1.60 (100 planned) |" in rows[1]
+
+
 def test_a_figure_with_too_few_points_says_so(tmp_path, monkeypatch):
     import normrl.experiments.report
 

@@ -85,6 +85,7 @@ def test_the_transfer_settings_train_in_stores_only():
     assert (search.env, search.institution, search.view, search.reward) == (
         short.env, short.institution, short.view, short.reward)
     assert search.budget(None) == 1_000_000
+    assert search.plan_every_episode and not short.plan_every_episode  # its length per trial
     # the paper's settings keep the reproduce's preset and no configuration of their own
     assert all(not s.preset and not s.config for s in SETTINGS
                if isinstance(s, Training)

@@ -389,7 +389,8 @@ def _budget_lines(out: Path, results: dict[str, Result]) -> list[str]:
         lines.append(f"Budget (last run): preset `{budget['preset']}`, {budget['seeds']} seeds "
                      f"per setting, steps per trial: {steps}; evaluation: {budget['episodes']} "
                      f"episodes per trial, {'greedy' if budget['greedy'] else 'sampled'} "
-                     f"actions, planner on {budget['plan']} episodes per setting.")
+                     f"actions, planner on {budget['plan']} episodes per setting (on every "
+                     "episode for a setting whose length is judged per trial).")
         wall = sum(s["wall_seconds"] for s in sessions)
         lines.append(f"Wall time: {wall / 60:.1f} min over {len(sessions)} reproduce "
                      f"invocation(s) (training {sum(s['wall_seconds'] for s in trained) / 60:.1f}"
@@ -422,12 +423,14 @@ def _per_trial_lines(results: dict[str, Result]) -> list[str]:
             finals = summary.get("final_adherence", [])
             reached = summary.get("steps_to_99", [])
             bound, aim = LENGTH_BOUNDS.get(name), AIMS.get(name)
-            trials = result.evaluation["evaluation"]["trials"]
+            evaluated = result.evaluation["evaluation"]
+            trials = evaluated["trials"]
+            planned = evaluated.get("planned", 0) // max(1, len(trials))
             met = sum(t["adherence_rate"] >= aim for t in trials) if aim else 0
             for i, trial in enumerate(trials):
                 ratio = trial["length_ratio"]
                 cells = [f"{trial['adherence_rate']:.3f}",
-                         "-" if ratio is None else f"{ratio:.2f}",
+                         "-" if ratio is None else f"{ratio:.2f} ({planned} planned)",
                          "-" if ratio is None or bound is None else
                          f"{ratio / bound:.2f} (bound {bound})",
                          f"{finals[i]:.3f}" if i < len(finals) else "-",

@@ -147,8 +147,11 @@ class Reproduce:
         directory = self.out / setting.name
         path = directory / EVALUATION
         checkpoint = self.out / source / CHECKPOINT
+        plan = self.budget.plan
+        if getattr(setting, "plan_every_episode", False):
+            plan = self.budget.episodes * self.budget.seeds
         wanted = {"episodes": self.budget.episodes, "greedy": self.budget.greedy,
-                  "plan": self.budget.plan, "source": source}
+                  "plan": plan, "source": source}
         both = isinstance(setting, Training) and setting.shielded_evaluation
         if both:  # "evaluation" without the shield, "shielded" through it
             wanted["with_shield"] = True
@@ -166,7 +169,7 @@ class Reproduce:
         def run(shield: bool):
             return evaluate_trials(checkpoint, env=where, institution=institution, goods=goods,
                                    episodes=self.budget.episodes, greedy=self.budget.greedy,
-                                   plan=self.budget.plan, shield=shield).to_json()
+                                   plan=plan, shield=shield).to_json()
 
         evaluations = {"evaluation": run(False), **({"shielded": run(True)} if both else {})}
         directory.mkdir(parents=True, exist_ok=True)

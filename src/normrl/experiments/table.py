@@ -55,6 +55,9 @@ class Training:
     """TrainConfig fields the setting sets over its preset (--shield, --cost-limit, ...)."""
     shielded_evaluation: bool = False
     """Evaluate the final policy with the shield as well as without it."""
+    plan_every_episode: bool = False
+    """The planner solves every evaluation episode, not the budget's few: the setting's
+    length is judged trial by trial."""
 
     @property
     def shield(self) -> bool:
@@ -161,7 +164,8 @@ _TARGET_SETTINGS: tuple[Setting, ...] = (
     # the rays have shown, not where the items stand; the policy chooses every act
     Training("exp4-B-abstract-search", "exp4-short", "B abstract, wide network, search actions",
              "Store-v0", "store", "abstract", "restart_after_violation", _NOT_PAPER,
-             steps=SEARCH_STEPS, preset="fast", config=_WIDE + (("search", True),)),
+             steps=SEARCH_STEPS, preset="fast", config=_WIDE + (("search", True),),
+             plan_every_episode=True),
 )
 
 _EXP4 = Finding("all improve on Exp 2; abstract + B best; 4M steps not enough for every trial",
