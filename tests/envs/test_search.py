@@ -14,7 +14,7 @@ import pytest
 from normrl.cli import main
 from normrl.envs.lattice import FREE
 from normrl.envs.registry import make
-from normrl.envs.store.search import SearchActions, art_order, pose_graph
+from normrl.envs.store.search import SearchActions, art_order, onward_table, pose_graph
 from normrl.institution.model import Norm, Triple
 from normrl.train.evaluate import episode_keys, planner_optimum
 
@@ -146,16 +146,34 @@ def test_going_to_each_art_in_turn_fulfils_every_norm_near_the_searchers_length(
 
 def test_the_art_after_each_art_comes_from_the_before_norms():
     env, _, _ = _store()
-    after, order = art_order(env.institution)
     arts = env.institution.arts
+    after = art_order(env.institution)
     assert [arts[a] if a >= 0 else None for a in after] == ["PayPlace", "ExitPlace", None]
-    assert order == (arts.index("ExitPlace"), arts.index("PayPlace"), arts.index("Goods"))
     norm = Norm("before", (Triple("Buyer", "Exit", "ExitPlace"),
                            Triple("Buyer", "GetGoods", "Goods")))
     looped = dataclasses.replace(env.institution, norms=env.institution.norms + (norm,))
-    after, order = art_order(looped)
-    assert after[arts.index("ExitPlace")] == -1  # it would close a cycle
-    assert sorted(order) == [0, 1, 2]
+    assert list(art_order(looped)) == list(after)  # the norm would close a cycle
+
+
+def test_the_onward_table_is_the_shortest_way_through_each_chain_of_objects():
+    """Brute force on a small random graph: through one use pose of each art in turn."""
+    rng = np.random.default_rng(1)
+    base = np.where(rng.random((4, 5)) < 0.8, FREE, 1)
+    distance = pose_graph(base).distance.astype(np.int64)
+    uses = rng.random((2, len(distance))) < 0.1
+    table = onward_table(distance, uses, 2)
+    poses = lambda subset: [p for p in range(len(distance))
+                            if any(subset >> f & 1 and uses[f, p] for f in range(2))]
+    for first, second in [(1, 2), (2, 1), (3, 1), (1, 0), (0, 3)]:
+        for x in rng.choice(len(distance), 6, replace=False):
+            if not poses(first):
+                want = 0
+            elif not poses(second):
+                want = min(distance[x, g] for g in poses(first))
+            else:
+                want = min(distance[x, g] + distance[g, h] for g in poses(first)
+                           for h in poses(second))
+            assert table[first, second, x] == want
 
 
 def test_the_search_does_not_know_where_the_goods_stand():

@@ -95,10 +95,41 @@ def pose_graph(base: np.ndarray) -> PoseGraph:
     return PoseGraph(cells, index, successor, distance)
 
 
-def art_order(institution) -> tuple[np.ndarray, tuple[int, ...]]:
-    """(int32[A]: the art a ``before`` norm puts right after each art, -1 for none (the
-    first such norm; one that would close a cycle is left out); the arts in an order in which
-    each art's next one comes before it)."""
+CHAIN = 3  # arts an onward way runs through: the art and the two after it (4^3 tables)
+
+
+def _chain(after: np.ndarray, art: int) -> tuple[int, ...]:
+    """The art and the ones ``before`` norms put after it, at most CHAIN of them."""
+    chain = [art]
+    while after[chain[-1]] >= 0 and len(chain) < CHAIN:
+        chain.append(int(after[chain[-1]]))
+    return tuple(chain)
+
+
+def onward_table(distance: np.ndarray, uses: np.ndarray, length: int) -> np.ndarray:
+    """int32[2^F, ..., 2^F (``length`` times), P]: for every choice of the fixed objects
+    (F of them, whose use poses are ``uses``, bool[F, P]) that each art of a chain is grounded
+    to, a bitmask, the fewest steps from each pose through a use pose of the first art's
+    objects, then the next's, and so on; 0 from where an art has none (an art of items, or
+    the chain's end: the rest is not known or not needed)."""
+    objects = len(uses)
+    distance = distance.astype(np.int32)
+    table = np.zeros((2 ** objects,) * length + (len(distance),), np.int32)
+    for subsets in np.ndindex(*table.shape[:-1]):
+        field = np.zeros(len(distance), np.int32)
+        for subset in reversed(subsets):
+            mask = np.any(uses[[f for f in range(objects) if subset >> f & 1]], axis=0)
+            if not mask.any():
+                field = np.zeros(len(distance), np.int32)
+                continue
+            field = np.min(distance[:, mask] + field[mask][None], axis=1)
+        table[subsets] = field
+    return table
+
+
+def art_order(institution) -> np.ndarray:
+    """int32[A]: the art a ``before`` norm puts right after each art, -1 for none (the first
+    such norm; one that would close a cycle is left out)."""
     arts = institution.arts
     after = np.full(len(arts), -1, np.int32)
     for norm in institution.norms:
@@ -107,22 +138,12 @@ def art_order(institution) -> tuple[np.ndarray, tuple[int, ...]]:
         first, then = (t.target for t in norm.triples)
         if first not in arts or then not in arts or after[arts.index(first)] >= 0:
             continue
-        art, nxt = arts.index(first), arts.index(then)
-        walk = nxt
+        art, walk = arts.index(first), arts.index(then)
         while walk >= 0 and walk != art:
             walk = after[walk]
         if walk != art:
-            after[art] = nxt
-    order: list[int] = []
-
-    def visit(art: int) -> None:
-        if art >= 0 and art not in order:
-            visit(int(after[art]))
-            order.append(art)
-
-    for art in range(len(arts)):
-        visit(art)
-    return after, tuple(order)
+            after[art] = arts.index(then)
+    return after
 
 
 class SearchActions(ObservationWrapper):
@@ -131,7 +152,7 @@ class SearchActions(ObservationWrapper):
     ``go to`` action is performed as the movement action it chooses."""
 
     OWN = ("env", "_graph", "_sees", "_front", "_shelf_cells", "_moves", "_chebyshev",
-           "_fixed", "_front_of_fixed", "_next", "_order", "_fixed_uses")
+           "_fixed", "_front_of_fixed", "_next", "_chains", "_onward_tables")
 
     def __init__(self, env: Environment):
         super().__init__(env)
@@ -166,8 +187,11 @@ class SearchActions(ObservationWrapper):
         distance = np.max(np.abs(graph.cells - np.asarray(register)), axis=1)
         self._front_of_fixed = jnp.asarray(np.stack([  # [2, P]: the poses that use each
             distance == 1, np.all(front == np.asarray(door), axis=1)]), jnp.float32)
-        self._fixed_uses = int(np.asarray(self._front_of_fixed).sum())
-        self._next, self._order = art_order(env.institution)
+        self._next = art_order(env.institution)
+        self._chains = tuple(_chain(self._next, art) for art in range(len(self._next)))
+        uses = np.asarray(self._front_of_fixed) > 0
+        self._onward_tables = tuple(jnp.asarray(onward_table(graph.distance, uses, len(chain)))
+                                    for chain in self._chains)
         self.name = f"{env.name}, search"
 
     @property
@@ -247,7 +271,7 @@ class SearchActions(ObservationWrapper):
         best = first[jnp.argmax(jnp.maximum(rate[first], pair.max(axis=1)))]
         goal = state.goal[art]
         keep = (goal >= 0) & (goal != pose) & (gain[jnp.maximum(goal, 0)] > 0)
-        goal = jnp.where(keep, goal, jnp.where(rate[first[0]] > 0, best, -1))
+        goal = jnp.where(keep, goal, jnp.where(rate.max() > 0, best, -1))
         search = jnp.where(goal >= 0, jnp.argmin(after[:, jnp.maximum(goal, 0)]), len(STEPS))
         move = jnp.where(goals.any(), approach, search)
         return move, jnp.where(goals.any(), -1, goal)
@@ -274,20 +298,12 @@ class SearchActions(ObservationWrapper):
         return jax.vmap(self._arrived, (None, 0, 0, None))(state, arts, goals, pose)
 
     def _onward_fields(self, inner) -> jax.Array:
-        """int32[A, P]: ``SearchState.onward`` of an episode (its grounding is data), the arts
-        after an art first: through the art's register or door poses, then on."""
-        grounded = self._arts_of(inner)
-        distance = self._graph.distance.astype(jnp.int32)
-        fields = [None] * len(self.env.institution.arts)
-        for art in self._order:
-            uses = grounded[art, self._fixed].astype(jnp.float32) @ self._front_of_fixed > 0
-            later = (fields[self._next[art]] if self._next[art] >= 0
-                     else jnp.zeros(distance.shape[0], jnp.int32))
-            (poses,) = jnp.nonzero(uses, size=self._fixed_uses, fill_value=-1)
-            rest = jnp.where(poses >= 0, later[jnp.maximum(poses, 0)], FAR)
-            field = jnp.min(distance[:, jnp.maximum(poses, 0)] + rest[None], axis=1)
-            fields[art] = jnp.where(uses.any(), field, 0)
-        return jnp.stack(fields)
+        """int32[A, P]: ``SearchState.onward`` of an episode, read from the tables the
+        wrapper computed for every grounding of the arts on the register and the door."""
+        subsets = self._arts_of(inner)[:, self._fixed].astype(jnp.int32) @ (
+            2 ** jnp.arange(len(self._fixed)))  # [A]: each art's fixed objects, as bits
+        return jnp.stack([table[tuple(subsets[a] for a in chain)]
+                          for table, chain in zip(self._onward_tables, self._chains)])
 
     def _observe(self, obs, state: SearchState):
         return jnp.concatenate([obs, self.arrived(state).astype(obs.dtype)])
