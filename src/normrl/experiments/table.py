@@ -115,7 +115,7 @@ def _store(name: str, experiment: str, label: str, view: View, reward: Reward, p
 TRANSFER_STEPS = 1_000_000
 TRANSFER_STEPS_5 = 2_000_000  # its varied store is learned by 1 of 3 trials in 1M, 3 of 3 in 2M
 SHORT_STEPS = 2_000_000
-SEARCH_STEPS = 1_000_000  # 99 % by 270k-524k steps in 10 trials
+SEARCH_STEPS = 1_000_000  # 99 % by 270k-573k steps in 10 trials
 LENGTH_BOUNDS = {"exp4-B-abstract-short": 1.244, "exp4-B-abstract-search": 1.244}
 """Exact lower bound on the mean length / optimum of any adherent policy of the setting's
 observation (notes/exp4-length-bound.md); the report gives each trial's ratio to it."""
