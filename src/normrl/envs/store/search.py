@@ -54,8 +54,6 @@ class SearchState(NamedTuple):
     open: jax.Array  # bool[A, S]: shelf cells that may still hold one of the art's items
     shown: jax.Array  # bool[A, S]: a ray showed one of the art's items on the shelf cell
     goal: jax.Array  # int32[A]: the pose each art's search walks to (-1: choose one)
-    onward: jax.Array  # int32[A, P]: from each pose, the fewest steps through the art's
-    #   register or door and the ones after it (0 for an art of items)
 
 
 class PoseGraph(NamedTuple):
@@ -250,10 +248,10 @@ class SearchActions(ObservationWrapper):
         pose = self._pose(self.env.unwrapped_state(state.inner))
         graph = self._graph
         goals, still = self._goals(state, art)
-        onward = self._onward(state, art)
+        onward = self._onward(state.inner)[art]
         after = graph.distance[graph.successor[pose]].astype(jnp.int32)  # [4, P]
         to_goal = jnp.min(jnp.where(goals[None], after + onward[None], FAR), axis=1)
-        arrived = self._arrived(state, art, goals, pose)
+        arrived = self._arrived(goals, onward, pose)
         approach = jnp.where(arrived, len(STEPS), jnp.argmin(to_goal))
 
         # searching: the pose with the most possible cells in sight per step, looking one
@@ -276,15 +274,20 @@ class SearchActions(ObservationWrapper):
         move = jnp.where(goals.any(), approach, search)
         return move, jnp.where(goals.any(), -1, goal)
 
-    def _onward(self, state: SearchState, art: jax.Array) -> jax.Array:
-        """int32[P]: the steps from each pose through the arts after ``art`` (0: none)."""
-        after = jnp.asarray(self._next)[art]
-        return jnp.where(after >= 0, state.onward[jnp.maximum(after, 0)], 0)
+    def _onward(self, inner) -> jax.Array:
+        """int32[A, P]: from each pose, the fewest steps through the register and door arts
+        the ``before`` norms put after each art (0: none, or an art of items), read from the
+        tables the wrapper computed for every grounding of those arts."""
+        subsets = self._arts_of(inner)[:, self._fixed].astype(jnp.int32) @ (
+            2 ** jnp.arange(len(self._fixed)))  # [A]: each art's fixed objects, as bits
+        through = jnp.stack([table[tuple(subsets[a] for a in chain)]
+                             for table, chain in zip(self._onward_tables, self._chains)])
+        after = jnp.asarray(self._next)
+        return jnp.where(after[:, None] >= 0, through[jnp.maximum(after, 0)], 0)
 
-    def _arrived(self, state: SearchState, art, goals, pose) -> jax.Array:
-        """Whether the robot stands where the art's act uses a known object, and where the
-        rest of the way is shortest."""
-        onward = self._onward(state, art)
+    def _arrived(self, goals, onward, pose) -> jax.Array:
+        """Whether the robot stands at one of ``goals`` (the poses where an art's act uses a
+        known object) from which the rest of the way (``onward``) is shortest."""
         rest = jnp.min(jnp.where(goals, self._graph.distance[pose].astype(jnp.int32) + onward,
                                  FAR))
         return goals[pose] & (onward[pose] <= rest)
@@ -295,15 +298,7 @@ class SearchActions(ObservationWrapper):
         pose = self._pose(self.env.unwrapped_state(state.inner))
         arts = jnp.arange(len(self.env.institution.arts))
         goals, _ = jax.vmap(self._goals, (None, 0))(state, arts)
-        return jax.vmap(self._arrived, (None, 0, 0, None))(state, arts, goals, pose)
-
-    def _onward_fields(self, inner) -> jax.Array:
-        """int32[A, P]: ``SearchState.onward`` of an episode, read from the tables the
-        wrapper computed for every grounding of the arts on the register and the door."""
-        subsets = self._arts_of(inner)[:, self._fixed].astype(jnp.int32) @ (
-            2 ** jnp.arange(len(self._fixed)))  # [A]: each art's fixed objects, as bits
-        return jnp.stack([table[tuple(subsets[a] for a in chain)]
-                          for table, chain in zip(self._onward_tables, self._chains)])
+        return jax.vmap(self._arrived, (0, 0, None))(goals, self._onward(state.inner), pose)
 
     def _observe(self, obs, state: SearchState):
         return jnp.concatenate([obs, self.arrived(state).astype(obs.dtype)])
@@ -318,8 +313,7 @@ class SearchActions(ObservationWrapper):
         arts, shelves = len(self.env.institution.arts), self._sees.shape[1]
         open_, shown = self._look(inner, params, jnp.ones((arts, shelves), bool),
                                   jnp.zeros((arts, shelves), bool))
-        return SearchState(inner, open_, shown, jnp.full(arts, -1, jnp.int32),
-                           self._onward_fields(inner))
+        return SearchState(inner, open_, shown, jnp.full(arts, -1, jnp.int32))
 
     def reset(self, key, params):
         obs, inner = self.env.reset(key, params)
@@ -335,5 +329,5 @@ class SearchActions(ObservationWrapper):
         obs, inner, reward, terminated, truncated, info = self.env.step(key, state.inner,
                                                                         primitive, params)
         open_, shown = self._look(inner, params, state.open, state.shown)
-        state = SearchState(inner, open_, shown, goals, state.onward)
+        state = SearchState(inner, open_, shown, goals)
         return self._observe(obs, state), state, reward, terminated, truncated, info
